@@ -1,12 +1,18 @@
-"""Speed of the camera + tracker carry: the document's two-arm carry with the depth camera at 30 Hz,
-640 x 480, each frame ray cast in MuJoCo (``mj_multiRay``), given the Kinect noise and tracked by the
-particle filter to a pose. Reports the real-time factor (simulated time / wall time) and where the
-time goes: render (ray casting + noise), tracker (one update per frame, to the pose), physics
-(``SimWorld.advance``: the arms' servos and ``mj_step``) and control (everything else in the loop:
-sensing, the cooperative step, logging). Wall and CPU time (this process's own) are both given: on a
-shared machine CPU time is the steadier figure.
+"""Speed of the camera + tracker carry, as `coopkin run` runs it (experiments.camera_loop): the
+document's two-arm carry planned from the camera's estimate, the depth camera at 30 Hz, 640 x 480,
+each frame rendered by MuJoCo's OpenGL renderer (EGL; Mesa's llvmpipe without a GPU), given the
+Kinect noise, the arms' own pixels blanked by the self-filter, and tracked by the particle filter
+to a pose. Reports the real-time factor (simulated time / wall time of the carry loop) and where
+the time goes: render (the depth image and its incidence angles), noise (the Kinect model),
+self-filter, tracker (one update per frame, to the pose), physics (``SimWorld.advance``: the arms'
+servos and ``mj_step``) and control (the rest of the loop: sensing, the cooperative step, logging).
+Wall and CPU time are both given (CPU: this process's own, every thread; llvmpipe renders on
+``LP_NUM_THREADS`` threads, by default one per core). Perception before the carry (hand-eye,
+global localization) is not part of the loop and not timed here.
 
-Run: PYTHONPATH=src .venv/bin/python benchmarks/bench_camera_carry.py [--quick] [--json OUT.json]
+One core, one rendering thread, and the default (run both; the README reports both):
+    LP_NUM_THREADS=1 PYTHONPATH=src taskset -c 0 .venv/bin/python benchmarks/bench_camera_carry.py
+    PYTHONPATH=src .venv/bin/python benchmarks/bench_camera_carry.py [--quick] [--seed S] [--json OUT]
 """
 
 from __future__ import annotations
@@ -14,80 +20,121 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
+import tempfile
 import time
+from pathlib import Path
 
-from coopkin.experiments import dual_arm, tracking
-from coopkin.kinematics import ur5_document
+from coopkin.cell.shipped import document_cell
+from coopkin.cell.world import with_document_run
+from coopkin.experiments import camera_loop, dual_arm
 from coopkin.robots.sim import SimWorld
+from coopkin.vision.kinect import KinectNoise
+from coopkin.vision.pipeline import GraspRefused
+from coopkin.vision.self_filter import SelfFilter
 from coopkin.vision.sim_camera import SimDepthCamera
 from coopkin.vision.tracker import ParticleTracker
 
+#: Wrapped callables and their labels; "control" is the loop's time outside all of them.
+PARTS = [(SimDepthCamera, "true_depth", "render"), (KinectNoise, "apply", "noise"),
+         (SelfFilter, "apply", "self-filter"), (ParticleTracker, "update", "tracker"),
+         (SimWorld, "advance", "physics")]
+
 
 class Split:
-    """Wall and CPU seconds spent inside wrapped methods, by label, from the first call of ``start``
-    on (the carry loop's first period: the first frame and its global localization come before)."""
+    """Wall and CPU seconds spent inside wrapped callables, by label, while ``armed``; a call
+    inside another wrapped call counts once, in the outer one's label."""
 
-    def __init__(self, start: str) -> None:
-        self.start, self.armed = start, False
+    def __init__(self) -> None:
+        self.armed, self._depth = False, 0
         self.wall: dict[str, float] = {}
         self.cpu: dict[str, float] = {}
         self.calls: dict[str, int] = {}
-        self.owner: dict[str, object] = {}  # the last object each label's method ran on
 
-    def wrap(self, cls: type, name: str, label: str) -> None:
-        f = getattr(cls, name)
+    def wrap(self, owner: object, name: str, label: str) -> None:
+        f = getattr(owner, name)
 
         def timed(*a, **k):
+            if not self.armed or self._depth:
+                return f(*a, **k)
             t, c = time.perf_counter(), time.process_time()
-            self.owner[label] = a[0]
-            self.armed = self.armed or label == self.start
-            out = f(*a, **k)
-            if self.armed:
+            self._depth += 1
+            try:
+                return f(*a, **k)
+            finally:
+                self._depth -= 1
                 self.wall[label] = self.wall.get(label, 0.0) + time.perf_counter() - t
                 self.cpu[label] = self.cpu.get(label, 0.0) + time.process_time() - c
                 self.calls[label] = self.calls.get(label, 0) + 1
-            return out
 
-        setattr(cls, name, timed)
+        setattr(owner, name, timed)
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="the short 3 cm lift instead of the full path")
-    ap.add_argument("--json", default=None, help="write the results here")
+    ap.add_argument("--quick", action="store_true", help="a 3 cm lift instead of the document's path")
+    ap.add_argument("--seed", type=int, default=1, help="placement, hand-eye and camera noise seed "
+                    "(default 1: the document cell's default seed 0 is refused before motion today)")
+    ap.add_argument("--json", type=Path, default=None, help="write the results here")
     args = ap.parse_args()
-    cell = dual_arm.run_cell(dual_arm.RunSpec("short", "3 cm lift", 0.0, 0.03, 0.0)) if args.quick else None
-    split = Split("physics")
-    split.wrap(SimDepthCamera, "capture", "render")
-    split.wrap(ParticleTracker, "update", "tracker")
-    split.wrap(SimWorld, "advance", "physics")
+    cell = document_cell()
+    if args.quick:
+        cell = with_document_run(cell, 0.0, 0.03, 0.0)
+    try:
+        seen = camera_loop.perceive(cell, args.seed)
+    except GraspRefused as exc:
+        print(f"bench_camera_carry: seed {args.seed} refused before motion: {exc}", file=sys.stderr)
+        return 1
+    split = Split()
+    for owner, name, label in PARTS:
+        split.wrap(owner, name, label)
+    loop = camera_loop.CameraLoop(seen, args.seed)
     load0 = os.getloadavg()[0]
-    t, c = time.perf_counter(), time.process_time()
-    metrics, log = tracking.track_carry(None if args.quick else ur5_document(), t_loss=None, cell=cell)
-    wall, cpu = time.perf_counter() - t, time.process_time() - c
-    # track_carry's own wall time spans the carry loop only (not the scene build or first localization)
-    loop = metrics["wall_time_s"]
-    simulated = split.owner["physics"].time
-    parts = {k: split.wall[k] for k in ("render", "tracker", "physics")}
-    parts["control"] = loop - sum(parts.values())
-    res = {"load_average_start": load0, "load_average_end": os.getloadavg()[0], "frames": len(log.t),
-           "simulated_s": simulated, "loop_wall_s": loop, "real_time_factor": simulated / loop,
-           "whole_wall_s": wall, "whole_cpu_s": cpu, "split_wall_s": parts, "split_cpu_s": split.cpu,
-           "ms_per_frame": {k: 1e3 * split.wall[k] / split.calls[k] for k in ("render", "tracker")},
-           "tracking_position_error_mm_median": metrics["tracking_position_error_mm_median"],
-           "carry_stopped": metrics["carry_stopped"]}
-    print(f"camera carry: {simulated:.1f} s simulated, {len(log.t)} frames at 30 Hz 640x480 in {loop:.1f} s "
-          f"wall: {res['real_time_factor']:.2f}x real time (load average {load0:.1f} -> "
-          f"{res['load_average_end']:.1f})")
-    for k, v in parts.items():
-        cpu_k = f", CPU {split.cpu[k]:.2f} s" if k in split.cpu else ""
-        print(f"  {k:8s} {v:6.2f} s wall ({100 * v / loop:4.1f} %){cpu_k}")
-    print(f"  per frame: render {res['ms_per_frame']['render']:.1f} ms, tracker "
-          f"{res['ms_per_frame']['tracker']:.1f} ms (wall)")
+    attach = loop.attach
+
+    def attach_and_arm(cw) -> None:
+        attach(cw)
+        split.armed = True
+
+    loop.attach = attach_and_arm
+    c0 = time.process_time()
+    with tempfile.TemporaryDirectory() as tmp:
+        m = dual_arm.carry(seen.plan, Path(tmp), truth=seen.truth, camera=loop, figures=False, mcap=False,
+                           label="bench")
+    cpu = time.process_time() - c0
+    wall, simulated = m["wall_time_s"], m["simulated_time_s"]
+    frames = len(loop.tap.log.t)
+    labels = list(dict.fromkeys(label for *_, label in PARTS))
+    split.wall["control"] = wall - sum(split.wall.get(k, 0.0) for k in labels)
+    split.cpu["control"] = cpu - sum(split.cpu.get(k, 0.0) for k in labels)  # includes metrics
+    tracking = m["tracking"]
+    res = {"seed": args.seed, "quick": args.quick, "frames": frames, "simulated_s": simulated,
+           "loop_wall_s": wall, "real_time_factor": simulated / wall, "cpu_s": cpu,
+           "real_time_factor_cpu": simulated / cpu,
+           "lp_num_threads": os.environ.get("LP_NUM_THREADS", "default"),
+           "cpus": sorted(os.sched_getaffinity(0)), "load_average_start": load0,
+           "load_average_end": os.getloadavg()[0],
+           "split_wall_s": {k: split.wall.get(k, 0.0) for k in [*labels, "control"]},
+           "split_cpu_s": {k: split.cpu.get(k, 0.0) for k in [*labels, "control"]},
+           "ms_per_frame_wall": {k: 1e3 * split.wall.get(k, 0.0) / frames for k in [*labels, "control"]},
+           "tracking_position_error_mm_median": tracking["tracking_position_error_mm_median"],
+           "tracking_position_error_mm_p95": tracking["tracking_position_error_mm_p95"],
+           "lost_frames": tracking["lost_frames"], "dropped": m["dropped"], "stopped": m.get("stopped")}
+    print(f"camera carry (seed {args.seed}): {simulated:.1f} s simulated, {frames} frames at 30 Hz "
+          f"640x480 in {wall:.1f} s wall: {res['real_time_factor']:.2f}x real time "
+          f"({res['real_time_factor_cpu']:.2f}x in CPU time; LP_NUM_THREADS {res['lp_num_threads']}, "
+          f"CPUs {res['cpus']}, load average {load0:.1f} -> {res['load_average_end']:.1f})")
+    for k in [*labels, "control"]:
+        w, c = split.wall.get(k, 0.0), split.cpu.get(k, 0.0)
+        print(f"  {k:12s} {w:7.2f} s wall ({100 * w / wall:4.1f} %, {1e3 * w / frames:6.2f} ms per frame), "
+              f"CPU {c:7.2f} s")
+    print(f"  budget for 2x real time: {1e3 / 30 / 2:.1f} ms per frame; tracking error median "
+          f"{res['tracking_position_error_mm_median']:.2f} mm, p95 "
+          f"{res['tracking_position_error_mm_p95']:.2f} mm, lost frames {res['lost_frames']}")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(res, f, indent=2, default=str)
+        args.json.write_text(json.dumps(res, indent=2, default=str))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

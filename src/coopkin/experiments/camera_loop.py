@@ -22,7 +22,7 @@ from ..cell.path import box_start
 from ..cell.world import arm_models, scene_of
 from ..sim.scene import PadSpec, SceneSpec, scene_spec
 from ..spatial import make_transform
-from ..vision.camera import DepthFrame, Intrinsics
+from ..vision.camera import DepthFrame
 from ..vision.handeye import transform_error
 from ..vision.handeye_sim import CalibrationSetup
 from ..vision.model import ObjectModel, box_model, rotation_error_deg
@@ -33,6 +33,7 @@ from ..vision.pipeline import (
     check_graspable,
     localize_object,
 )
+from ..vision.self_filter import SelfFilter
 from ..vision.sim_camera import SimDepthCamera
 from ..vision.tracker import ParticleTracker, TrackerParams
 from ..vision.verified import VerifiedLocalizer
@@ -224,49 +225,6 @@ class CameraLoop:
 
         track = self.tap.log if self.tap is not None else TrackLog()
         write_camera(log, track, self.perception.T_world_camera)
-
-
-class SelfFilter:
-    """Robot self-filtering (as ROS's robot_self_filter does): the arms' model, posed at the joint
-    angles the arms measure, is ray-cast from the estimated camera pose (every ``stride``-th pixel),
-    and each pixel at or behind an arm's surface (within ``margin`` [m]) is blanked, so the
-    tracker never takes a pad or a link for the object."""
-
-    def __init__(self, mj_model: mujoco.MjModel, arms: list[str], T_world_camera: np.ndarray,
-                 K: Intrinsics, margin: float = 0.02, stride: int = 2) -> None:
-        self.model, self.data = mj_model, mujoco.MjData(mj_model)  # only the arms' joints are set here
-        self.adr = [[mj_model.joint(f"{a}_joint{j + 1}").qposadr[0] for j in range(6)] for a in arms]
-        box = mj_model.joint("box_free").qposadr[0]
-        self.data.qpos[box:box + 3] = (0.0, 0.0, -10.0)  # the object is what the camera looks for
-        names = [mj_model.geom(i).name or mj_model.body(mj_model.geom_bodyid[i]).name
-                 for i in range(mj_model.ngeom)]
-        bodies = [mj_model.body(mj_model.geom_bodyid[i]).name for i in range(mj_model.ngeom)]
-        self.robot = np.array([any(n.startswith(f"{a}_") or b.startswith(f"{a}_") for a in arms)
-                               for n, b in zip(names, bodies, strict=True)])
-        self.K, self.margin, self.stride = K, margin, stride
-        rays = K.ray_directions()[::stride, ::stride]
-        self.shape = rays.shape[:2]
-        rays = rays.reshape(-1, 3)
-        self.z_per_dist = 1.0 / np.linalg.norm(rays, axis=1)
-        self.dirs = np.ascontiguousarray((rays * self.z_per_dist[:, None]) @ T_world_camera[:3, :3].T).ravel()
-        self.origin = np.asarray(T_world_camera[:3, 3], dtype=float)
-        n = rays.shape[0]
-        self.geom, self.dist = np.zeros(n, np.int32), np.zeros(n)
-
-    def apply(self, depth: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """``depth`` with the arms' pixels blanked; ``q`` (arms, 6): measured joint angles [rad]."""
-        for adr, qa in zip(self.adr, q, strict=True):
-            self.data.qpos[adr] = qa
-        mujoco.mj_kinematics(self.model, self.data)
-        n = self.dist.shape[0]
-        mujoco.mj_multiRay(self.model, self.data, self.origin, self.dirs, None, 1, -1, self.geom, self.dist,
-                           None, n, self.K.z_max * 2.0)
-        hit = self.geom >= 0
-        robot = np.where(hit & self.robot[np.maximum(self.geom, 0)], self.dist * self.z_per_dist, np.inf)
-        robot = robot.reshape(self.shape)
-        s = self.stride
-        robot = np.repeat(np.repeat(robot, s, axis=0), s, axis=1)[:depth.shape[0], :depth.shape[1]]
-        return np.where(depth >= robot - self.margin, np.nan, depth).astype(depth.dtype)
 
 
 class _Relabelled:

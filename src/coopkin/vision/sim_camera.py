@@ -1,5 +1,6 @@
-"""A simulated depth camera: ray casting of the MuJoCo scene (every geom occludes: arms, pads, box,
-table) followed by the Kinect noise model. Seeded, so a run repeats exactly."""
+"""A simulated depth camera: the MuJoCo scene rendered by MuJoCo's own OpenGL renderer (every geom
+occludes: arms, pads, box, table; :mod:`coopkin.vision.render`) followed by the Kinect noise model.
+Seeded, so a run repeats exactly."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import numpy as np
 
 from .camera import DepthFrame, Intrinsics
 from .kinect import KinectNoise
+from .render import DepthRenderer, incidence_angles
 
 
 class SimDepthCamera:
@@ -22,36 +24,17 @@ class SimDepthCamera:
         self.rng = np.random.default_rng(seed)
         self.rate_hz = float(rate_hz)
         self.T_world_camera = np.asarray(T_world_camera, dtype=float)
-        rays = self.K.ray_directions().reshape(-1, 3)
-        self._z_per_dist = 1.0 / np.linalg.norm(rays, axis=1)
-        unit = rays * self._z_per_dist[:, None]
-        self._dirs_world = np.ascontiguousarray(unit @ self.T_world_camera[:3, :3].T)
-        n = unit.shape[0]
-        self._geom = np.zeros(n, dtype=np.int32)
-        self._dist = np.zeros(n)
-        self._normal = np.zeros(3 * n)
+        self.renderer = DepthRenderer(mj_model, self.K)
 
     def true_depth(self) -> tuple[np.ndarray, np.ndarray]:
-        """Noise-free depth [m] (NaN where no geom is hit) and incidence angle [rad] per pixel."""
-        n = self._dist.shape[0]
-        mujoco.mj_multiRay(self.model, self.data, self.T_world_camera[:3, 3], self._dirs_world.ravel(), None,
-                           1, -1, self._geom, self._dist, self._normal, n, self.K.z_max * 2.0)
-        hit = self._geom >= 0
-        depth = np.where(hit, self._dist * self._z_per_dist, np.nan)
-        normal = self._normal.reshape(-1, 3)
-        cosang = np.abs(np.einsum("ij,ij->i", normal, self._dirs_world))
-        theta = np.arccos(np.clip(cosang, 0.0, 1.0))
-        shape = (self.K.height, self.K.width)
-        return depth.reshape(shape), theta.reshape(shape)
+        """Noise-free depth [m] (NaN where no geom is seen) and incidence angle [rad] per pixel."""
+        depth = self.renderer.depth(self.data, self.T_world_camera)
+        return depth, incidence_angles(depth, self.K)
 
     def geom_ids(self, geomgroup: np.ndarray | None = None) -> np.ndarray:
-        """Id of the geom each pixel's ray hits first (-1 for none), shape (H, W); ``geomgroup``
+        """Id of the geom each pixel sees first (-1 for none), shape (H, W); ``geomgroup``
         (six 0/1 flags) limits the geoms that count, as in ``mujoco.mj_multiRay``."""
-        n = self._dist.shape[0]
-        groups = None if geomgroup is None else np.asarray(geomgroup, dtype=np.uint8)
-        mujoco.mj_multiRay(self.model, self.data, self.T_world_camera[:3, 3], self._dirs_world.ravel(),
-                           groups, 1, -1, self._geom, self._dist, None, n, self.K.z_max * 2.0)
-        return self._geom.reshape(self.K.height, self.K.width).copy()
+        return self.renderer.depth_and_geoms(self.data, self.T_world_camera, geomgroup)[1]
 
     def capture(self, t: float, truth: dict | None = None) -> DepthFrame:
         """One frame at time ``t`` [s] with the ground truth given by the caller."""

@@ -1,0 +1,166 @@
+"""MuJoCo's own OpenGL renderer as a depth sensor, headless on EGL (Mesa's llvmpipe where there is no
+GPU): a pinhole camera set as the OpenGL frustum from :class:`Intrinsics` (focal lengths and
+principal point, non-square pixels included), the depth along the optical axis [m] from the depth
+buffer, the geom each pixel shows (segmentation), and the incidence angle of each pixel's ray from the
+depth image's own surface normals."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from ..errors import CoopkinError
+from .camera import Intrinsics
+
+#: Debian packages MuJoCo's EGL rendering needs on a machine without a GPU driver.
+EGL_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri"
+#: The OpenGL near plane [m]: well inside any depth camera's minimum range.
+NEAR = 0.05
+
+
+class RendererUnavailable(CoopkinError):
+    """No headless OpenGL (EGL) context could be made."""
+
+
+def _gl_context(width: int, height: int):
+    try:
+        from mujoco.egl import GLContext
+
+        ctx = GLContext(width, height)
+    except Exception as err:  # ImportError, OSError or an EGL error, depending on what is missing
+        raise RendererUnavailable(
+            f"MuJoCo's headless renderer needs EGL ({type(err).__name__}: {err}); on Debian install "
+            f"{EGL_PACKAGES} (scripts/setup.sh does), and leave PYOPENGL_PLATFORM unset or 'egl'") from err
+    ctx.make_current()
+    return ctx
+
+
+class DepthRenderer:
+    """Depth images (and the geom of each pixel) of ``mj_model`` through a pinhole camera ``K``,
+    from any pose. One pixel is one sample at its centre (no multisampling); beyond ``far`` [m]
+    (default twice ``K.z_max``) nothing is seen."""
+
+    def __init__(self, mj_model: mujoco.MjModel, K: Intrinsics, far: float | None = None) -> None:
+        self.model, self.K = mj_model, K
+        self.near, self.far = NEAR, float(far if far is not None else 2.0 * K.z_max)
+        self._gl = _gl_context(K.width, K.height)
+        vis = mj_model.vis
+        saved = (vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples)
+        vis.global_.offwidth, vis.global_.offheight = max(saved[0], K.width), max(saved[1], K.height)
+        vis.quality.offsamples = 0
+        try:
+            self._con = mujoco.MjrContext(mj_model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        finally:
+            vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples = saved
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
+        self._con.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # reversed z: 1 at near, 0 at far
+        self._scene = mujoco.MjvScene(mj_model, maxgeom=max(100, 2 * mj_model.ngeom))
+        self._opt = mujoco.MjvOption()
+        self._cam = mujoco.MjvCamera()
+        self._rect = mujoco.MjrRect(0, 0, K.width, K.height)
+        self._buffer = np.empty((K.height, K.width), np.float32)
+        self._rgb = np.empty((K.height, K.width, 3), np.uint8)
+
+    def _draw(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray, geomgroup: np.ndarray | None) -> None:
+        self._gl.make_current()
+        self._opt.geomgroup[:] = 1 if geomgroup is None else np.asarray(geomgroup, dtype=np.uint8)
+        scn, K, n = self._scene, self.K, self.near
+        mujoco.mjv_updateScene(self.model, mj_data, self._opt, None, self._cam,
+                               mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC, scn)
+        for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+                     mujoco.mjtRndFlag.mjRND_SKYBOX, mujoco.mjtRndFlag.mjRND_FOG):
+            scn.flags[flag] = 0
+        scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        T = np.asarray(T_world_camera, dtype=float)
+        for cam in scn.camera:  # both eyes: the optical frame (z forward, y down) as OpenGL's camera
+            cam.pos[:], cam.forward[:], cam.up[:] = T[:3, 3], T[:3, 2], -T[:3, 1]
+            cam.orthographic = 0
+            cam.frustum_near, cam.frustum_far = n, self.far
+            # pixel u spans [u - 1/2, u + 1/2]: x / z = (u - cx) / fx there; rows run down the image
+            cam.frustum_width = n * K.width / (2 * K.fx)
+            cam.frustum_center = n * ((K.width - 1) / 2 - K.cx) / K.fx
+            cam.frustum_top = n * (K.cy + 0.5) / K.fy
+            cam.frustum_bottom = n * (K.cy + 0.5 - K.height) / K.fy
+        mujoco.mjr_render(self._rect, scn, self._con)
+
+    def depth(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray,
+              geomgroup: np.ndarray | None = None) -> np.ndarray:
+        """Depth along the optical axis [m], float32 (H, W), NaN where no geom is within ``far``;
+        ``geomgroup`` (six 0/1 flags) limits the geoms drawn, as in ``mujoco.mj_multiRay``
+        (default: every geom)."""
+        self._draw(mj_data, T_world_camera, geomgroup)
+        mujoco.mjr_readPixels(None, self._buffer, self._rect, self._con)
+        return _depth_from_buffer(self._buffer, self.near, self.far)
+
+    def depth_and_geoms(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray,
+                        geomgroup: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Depth as :meth:`depth` and the id of the geom each pixel shows (-1 for none), from one
+        rendering."""
+        self._draw(mj_data, T_world_camera, geomgroup)
+        mujoco.mjr_readPixels(self._rgb, self._buffer, self._rect, self._con)
+        scn = self._scene
+        lut = np.full(scn.ngeom + 1, -1, np.int32)  # colour k is the scene's geom with segid k - 1
+        for g in scn.geoms[:scn.ngeom]:
+            if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                lut[g.segid + 1] = g.objid
+        rgb = self._rgb.astype(np.int32)
+        seg = np.flipud(rgb[..., 0] | (rgb[..., 1] << 8) | (rgb[..., 2] << 16))
+        ids = lut[np.minimum(seg, scn.ngeom)]
+        return _depth_from_buffer(self._buffer, self.near, self.far), ids
+
+    def close(self) -> None:
+        """Free the OpenGL resources (also freed when the renderer is collected)."""
+        self._con.free()
+        self._gl.free()
+
+
+@njit(cache=True)
+def _depth_from_buffer(buffer, near, far):  # pragma: no cover - compiled
+    """Metric depth from a reversed-z depth buffer (bottom row first): b = n (f - z) / (z (f - n))."""
+    h, w = buffer.shape
+    out = np.empty((h, w), np.float32)
+    for i in range(h):
+        for j in range(w):
+            b = np.float64(buffer[h - 1 - i, j])
+            out[i, j] = far * near / (b * (far - near) + near) if b > 0.0 else np.nan
+    return out
+
+
+def incidence_angles(depth: np.ndarray, K: Intrinsics) -> np.ndarray:
+    """Angle [rad] between each pixel's ray and the surface normal there, float32 (H, W) (NaN where
+    there is no depth). The normal is the cross product of the back-projected point's differences
+    to its neighbours along the row and the column, each taken on the side with the smaller depth
+    step, so a surface keeps its own normal up to its silhouette."""
+    return _incidence(np.ascontiguousarray(depth, dtype=np.float32), K.fx, K.fy, K.cx, K.cy)
+
+
+@njit(cache=True)
+def _incidence(depth, fx, fy, cx, cy):  # pragma: no cover - compiled
+    h, w = depth.shape
+    out = np.full((h, w), np.nan, np.float32)
+    for i in range(h):
+        y = (i - cy) / fy
+        for j in range(w):
+            z = np.float64(depth[i, j])
+            if not np.isfinite(z):
+                continue
+            x = (j - cx) / fx
+            ux = uy = uz = 0.0  # to the row neighbour
+            best = np.inf
+            for jj in (j - 1, j + 1):
+                if 0 <= jj < w and np.isfinite(depth[i, jj]) and abs(depth[i, jj] - z) < best:
+                    zz = np.float64(depth[i, jj])
+                    best = abs(zz - z)
+                    ux, uy, uz = (jj - cx) / fx * zz - x * z, y * (zz - z), zz - z
+            vx = vy = vz = 0.0  # to the column neighbour
+            best = np.inf
+            for ii in (i - 1, i + 1):
+                if 0 <= ii < h and np.isfinite(depth[ii, j]) and abs(depth[ii, j] - z) < best:
+                    zz = np.float64(depth[ii, j])
+                    best = abs(zz - z)
+                    vx, vy, vz = x * (zz - z), (ii - cy) / fy * zz - y * z, zz - z
+            nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+            norm = np.sqrt((nx * nx + ny * ny + nz * nz) * (x * x + y * y + 1.0))
+            out[i, j] = np.arccos(min(abs(nx * x + ny * y + nz) / norm, 1.0)) if norm > 0 else 0.0
+    return out
