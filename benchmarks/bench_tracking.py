@@ -123,23 +123,26 @@ def render(kind: str, index: int, seconds: float, cache: Path | None = None) -> 
     }
 
 
-def track(seq: dict, particles: int) -> tuple[list, list[float]]:
-    """Poses (None when lost) and per-frame times [ms] of the tracker from the wrong start, with a
-    forced loss half way."""
+def track(seq: dict, particles: int) -> tuple[list, list[float], list[float]]:
+    """Poses (None when lost), per-frame CPU times [ms] (the process's, on the one core it is
+    pinned to, so other jobs on a loaded machine do not count) and wall times [ms] of the tracker
+    from the wrong start, with a forced loss half way."""
     model = seq["scene"].model()
     trk = ParticleTracker(
         model, VerifiedLocalizer(model), TrackerParams(particles=particles, seed=seq["seed"])
     )
     trk.initialize(seq["T_init"], 0.0)
     t_loss = seq["frames"][-1].t / 2
-    poses, ms = [seq["T_init"]], [0.0]
+    poses, cpu, wall = [seq["T_init"]], [0.0], [0.0]
     for f in seq["frames"][1:]:
         if abs(f.t - t_loss) < 0.5 / FPS:
             trk.force_loss()
+        c0 = time.process_time()
         r = trk.update(f)
+        cpu.append(1e3 * (time.process_time() - c0))
         poses.append(r.T_camera_object)
-        ms.append(1e3 * r.time_s)
-    return poses, ms
+        wall.append(1e3 * r.time_s)
+    return poses, cpu, wall
 
 
 def score(seq: dict, poses: list, ms: list[float], events: tuple[float, ...]) -> dict:
@@ -202,6 +205,8 @@ def _pool(rows: list[dict]) -> dict:
         "recovered": float(np.mean([np.isfinite(x) for x in rec])) if rec else float("nan"),
         "recovery_s_max": float(max(rec)) if rec else float("nan"),
         "ms_median": float(np.median([r["ms_median"] for r in rows])) if rows else float("nan"),
+        "wall_ms_median": float(np.median([r.get("wall_ms_median", np.nan) for r in rows]))
+        if rows else float("nan"),
     }
 
 
@@ -251,13 +256,15 @@ def tables(summary: dict) -> str:
             f"{s['position_error_mm_median']:.2f} / {s['position_error_mm_p95']:.2f} | "
             f"{s['rotation_error_deg_median']:.2f} / {s['rotation_error_deg_p95']:.2f} | "
             f"{s['position_error_pct_of_distance_median']:.3f} | {s['recovered_within_1s']:.2f} "
-            f"({s['recovered']:.2f}) | {s['recovery_s_max']:.2f} | {s['ms_median']:.1f} |"
+            f"({s['recovered']:.2f}) | {s['recovery_s_max']:.2f} | {s['ms_median']:.1f} "
+            f"| {s['wall_ms_median']:.1f} |"
         )
 
     head = (
         "| variant, subset | seq | position mm median / p95 | rotation deg median / p95 "
-        "| median % of distance | recovered <= 1 s (at all) | slowest recovery s | ms/frame median |\n"
-        "|---|---|---|---|---|---|---|---|"
+        "| median % of distance | recovered <= 1 s (at all) | slowest recovery s "
+        "| CPU ms/frame median | wall ms/frame median |\n"
+        "|---|---|---|---|---|---|---|---|---|"
     )
     lines = [head]
     for v, s in summary.items():
@@ -305,10 +312,13 @@ def main() -> None:
             seqs.append(info)
             events = (0.0, seq["frames"][-1].t / 2)
             for n in a.particles:
-                poses, ms = track(seq, n)
-                rows.append(
-                    {**info, "variant": f"PF {n}" if n > 1 else "1 particle", **score(seq, poses, ms, events)}
-                )
+                poses, ms, wall = track(seq, n)
+                rows.append({
+                    **info,
+                    "variant": f"PF {n}" if n > 1 else "1 particle",
+                    **score(seq, poses, ms, events),
+                    "wall_ms_median": float(np.median(wall[1:])),
+                })
                 r = rows[-1]
                 log.info(
                     "%s seed %d (%s, %.2f m, %s) %s: %.2f / %.2f mm, recovery %s s, %.1f ms (%.0f s)",

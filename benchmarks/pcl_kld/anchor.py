@@ -15,8 +15,8 @@ from coopkin.vision.verified import VerifiedLocalizer
 
 
 def run_pcl(binary: Path, seq: dict, grid: float = 0.01) -> tuple[list, list[float]] | None:
-    """Poses (T_camera_object per frame, frame 0 the initialization) and times [ms] of PCL's KLD
-    tracker, or None when the localizer finds no pose on the first frame."""
+    """Poses (T_camera_object per frame, frame 0 the initialization) and CPU times [ms] of PCL's
+    KLD tracker, or None when the localizer finds no pose on the first frame."""
     frames = seq["frames"]
     model = seq["scene"].model()
     first = VerifiedLocalizer(model).localize(frames[0])

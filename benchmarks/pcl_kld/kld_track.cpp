@@ -7,7 +7,8 @@
 // row-major) at frame 0; FRAMES_DIR/f%05d.pcd for k = 1 .. N_FRAMES-1 (frame 0 is the
 // initialization). Each frame is cropped to NaN-free points, down-sampled on a GRID_M grid
 // (default 0.01 m), and given to the tracker on one thread. OUT.csv: k, the 16 entries of the
-// estimated T_camera_object (row-major), milliseconds from the loaded cloud to the pose.
+// estimated T_camera_object (row-major), the process's CPU milliseconds from the loaded cloud to
+// the pose (std::clock: other jobs on a loaded machine do not count) and the wall milliseconds.
 #include <pcl/filters/approximate_voxel_grid.h>
 #include <pcl/filters/filter.h>
 #include <pcl/io/pcd_io.h>
@@ -19,6 +20,7 @@
 #include <pcl/tracking/tracking.h>
 
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -106,13 +108,15 @@ int main(int argc, char **argv) {
       return 2;
     }
     const auto t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();
     tracker->setInputCloud(downsample(frame, grid));
     tracker->compute();
     const Eigen::Matrix4f T = tracker->toEigenMatrix(tracker->getResult()).matrix();
+    const double cpu_ms = 1e3 * double(std::clock() - c0) / CLOCKS_PER_SEC;
     const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     std::fprintf(out, "%d", k);
     for (int i = 0; i < 16; ++i) std::fprintf(out, ",%.9g", T(i / 4, i % 4));
-    std::fprintf(out, ",%.4f\n", ms);
+    std::fprintf(out, ",%.4f,%.4f\n", cpu_ms, ms);
   }
   std::fclose(out);
   return 0;

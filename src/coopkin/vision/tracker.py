@@ -22,16 +22,15 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..spatial import matrix_to_rotvec, rotvec_to_matrix, transform_inverse
 from .camera import DepthFrame, backproject
 from .cloud import frame_cloud, to_o3d
 from .hypotheses import support_plane
-from .icp import icp_point_to_plane
 from .localize import Localizer
 from .model import ObjectModel, rotation_error_deg
 from .se3 import mean_rotation, rotation_angles, so3_exp
+from .track_kernels import ClosestPointGrid, depth_log_likelihood, icp_grid, roi_points
 from .verified import VerifiedLocalizer
 from .verify import ModelRenderer, verify
 
@@ -49,7 +48,8 @@ class TrackerParams:
     """Particles, motion noise per frame ([m], [rad]), likelihood widths [m], visible points used,
     the ICP measurement's noise ([m], [rad]) and the fraction of particles drawn around it,
     loss threshold (fraction of matching points) and frames before declaring loss; every
-    ``verify_every`` frames the estimate is verified against the whole depth image
+    ``verify_every`` frames (every frame for the first ``probation_frames`` after a start or a
+    re-localization) the estimate is verified against the whole depth image
     (:func:`coopkin.vision.verify.verify`, ``verify_rays`` pixels) and ``verify_frames`` checks in a
     row scoring below ``verify_score`` (the localizer's score scale) call a global localization
     near it: a pose more than ``distinct_mm`` / ``distinct_deg`` away replaces it (a consistent but
@@ -84,6 +84,7 @@ class TrackerParams:
     lost_frames: int = 3
     max_speed: float = 0.5
     verify_every: int = 3
+    probation_frames: int = 15
     verify_score: float = 0.92
     verify_frames: int = 3
     verify_rays: int = 1500
@@ -117,7 +118,7 @@ class ParticleTracker:
         self.localizer = localizer
         self.params = params or TrackerParams()
         self.rng = np.random.default_rng(self.params.seed)
-        self._tree = cKDTree(model.points)
+        self._grid = ClosestPointGrid.build(model.points, self.params.refine_distance)
         self.R: np.ndarray | None = None
         self.p: np.ndarray | None = None
         self.velocity = np.zeros(3)
@@ -184,45 +185,27 @@ class ParticleTracker:
         return self.model.points[keep]
 
     def _log_likelihood(self, frame: DepthFrame, pts_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-particle log-likelihood and match fraction."""
-        K = frame.intrinsics
-        P = np.swapaxes(self.R @ pts_obj.T, 1, 2) + self.p[:, None, :]
-        z = P[..., 2]
-        u = np.rint(K.fx * P[..., 0] / z + K.cx).astype(int)
-        v = np.rint(K.fy * P[..., 1] / z + K.cy).astype(int)
-        inside = (u >= 0) & (u < K.width) & (v >= 0) & (v < K.height) & (z > 0)
-        zm = np.full(z.shape, np.nan)
-        zm[inside] = frame.depth[v[inside], u[inside]]
-        r = zm - z
-        valid = np.isfinite(r)
-        occluded = valid & (r < -self.params.occlusion_margin)
-        used = valid & ~occluded
-        s = self.params.sigma_depth
-        ll = np.where(used, np.maximum(-0.5 * (r / s) ** 2, LL_MISS), LL_HIDDEN)
-        ll = np.where(inside, ll, LL_MISS)
-        match = (used & (np.abs(r) < 2 * s)).sum(axis=1) / np.maximum(inside.sum(axis=1), 1)
-        return ll.sum(axis=1) / (pts_obj.shape[0] / TEMPERATURE_POINTS), match
+        """Per-particle log-likelihood (tempered) and match fraction."""
+        pr = self.params
+        ll, match = depth_log_likelihood(frame.depth, frame.intrinsics, self.R, self.p, pts_obj,
+                                         pr.sigma_depth, pr.occlusion_margin, LL_MISS, LL_HIDDEN)
+        return ll / (max(pts_obj.shape[0], 1) / TEMPERATURE_POINTS), match
 
     def _refine(self, frame: DepthFrame, T: np.ndarray) -> np.ndarray:
         """Robust point-to-plane ICP of the measured points near the object (at most
         ``refine_points`` of them) onto the model, from T."""
         pr = self.params
-        K = frame.intrinsics
-        c = T[:3, 3]
-        rad = self.model.radius + 0.02
-        u, v = K.fx * c[0] / c[2] + K.cx, K.fy * c[1] / c[2] + K.cy
-        half_u, half_v = K.fx * rad / c[2], K.fy * rad / c[2]
-        rows = slice(max(int(v - half_v), 0), min(int(v + half_v) + 1, K.height))
-        cols = slice(max(int(u - half_u), 0), min(int(u + half_u) + 1, K.width))
-        pts = backproject(frame.depth, K, rows, cols, pr.roi_stride)
-        pts = pts[np.linalg.norm(pts - c, axis=1) < rad]
+        if T[2, 3] <= 0:
+            return T
+        pts = roi_points(frame.depth, frame.intrinsics, T[:3, 3], self.model.radius + 0.02, pr.roi_stride)
         if pts.shape[0] < 30:
             return T
         if pts.shape[0] > pr.refine_points:
             pts = pts[self.rng.choice(pts.shape[0], pr.refine_points, replace=False)]
-        T_object_camera = icp_point_to_plane(pts, self.model.points, self.model.normals, transform_inverse(T),
-                                             (pr.refine_distance,), pr.refine_iterations, self._tree,
-                                             tukey=pr.refine_distance / 2, tol=pr.refine_tolerance)
+        m = self.model
+        T_object_camera = icp_grid(pts, self._grid, m.points, m.normals, transform_inverse(T),
+                                   pr.refine_distance, pr.refine_iterations, pr.refine_distance / 2,
+                                   pr.refine_tolerance)
         return transform_inverse(T_object_camera)
 
     def _silhouette_search(self, frame: DepthFrame, T: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -280,11 +263,11 @@ class ParticleTracker:
         ll_icp = np.zeros(n)
         pts = self._visible_points(self.estimate)
         if pr.refine:
-            # ICP (and the silhouette search) from the predicted mean is a measurement of the
+            # ICP (and the silhouette search) from the predicted estimate is a measurement of the
             # filter: it weights the particles and proposes some of them; it does not replace them.
             T_prior = np.eye(4)
-            T_prior[:3, :3] = mean_rotation(self.R, np.full(n, 1.0 / n))
-            T_prior[:3, 3] = self.p.mean(axis=0)
+            T_prior[:3, :3] = rotvec_to_matrix(self.rate * dt) @ self.estimate[:3, :3]
+            T_prior[:3, 3] = self.estimate[:3, 3] + self.velocity * dt
             T_meas = self._refine(frame, T_prior)
             if pr.silhouette:
                 T_meas = self._silhouette_search(frame, T_meas, pts)
@@ -314,7 +297,8 @@ class ParticleTracker:
         self._last_t = frame.t
         self._bad = self._bad + 1 if best_match < pr.lost_fraction else 0
         self._frames += 1
-        if pr.verify_every > 0 and self._frames % pr.verify_every == 0:
+        if pr.verify_every > 0 and (self._frames <= pr.probation_frames
+                                    or self._frames % pr.verify_every == 0):
             better = self._check(frame)
             if better is not None:
                 self.initialize(better.T_camera_object, frame.t, better.plane)

@@ -1,0 +1,215 @@
+"""The tracker's per-frame path in compiled code (numba): the measured points of a region of the
+organized depth image (no full-cloud conversion), a closest-model-point grid built once per model,
+robust point-to-plane ICP on that grid, and the particles' depth likelihood."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from scipy.spatial import cKDTree
+
+from .camera import Intrinsics
+
+#: Cell size of the closest-point grid [m]: the nearest model point is looked up per cell, and a
+#: point-to-plane residual does not depend on where on the same face that model point lies.
+GRID_CELL = 0.004
+
+
+@dataclass(frozen=True)
+class ClosestPointGrid:
+    """For each cell of a grid around the model (object frame), the index of the nearest model
+    point, or -1 where none is within ``margin`` [m] of the cell."""
+
+    index: np.ndarray
+    origin: np.ndarray
+    cell: float
+    margin: float
+
+    @classmethod
+    def build(cls, points: np.ndarray, margin: float, cell: float = GRID_CELL) -> ClosestPointGrid:
+        """The grid of ``points`` (N, 3) extended by ``margin`` on every side."""
+        lo = points.min(axis=0) - margin - cell
+        shape = np.ceil((points.max(axis=0) + margin + cell - lo) / cell).astype(int)
+        axes = [lo[i] + cell * (np.arange(shape[i]) + 0.5) for i in range(3)]
+        centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        d, idx = cKDTree(points).query(centres, distance_upper_bound=margin + cell)
+        idx = np.where(np.isfinite(d), idx, -1).astype(np.int32)
+        return cls(np.ascontiguousarray(idx.reshape(shape)), lo, cell, margin)
+
+
+def roi_points(depth: np.ndarray, K: Intrinsics, centre: np.ndarray, radius: float,
+               stride: int) -> np.ndarray:
+    """Camera-frame points (N, 3) of the valid pixels (every ``stride``-th row and column) within
+    ``radius`` [m] of ``centre`` (camera frame, in front of the camera)."""
+    c = np.asarray(centre, dtype=np.float64)
+    u, v = K.fx * c[0] / c[2] + K.cx, K.fy * c[1] / c[2] + K.cy
+    hu, hv = K.fx * radius / c[2], K.fy * radius / c[2]
+    r0, r1 = max(int(v - hv), 0), min(int(v + hv) + 1, K.height)
+    c0, c1 = max(int(u - hu), 0), min(int(u + hu) + 1, K.width)
+    return _roi_kernel(depth, K.fx, K.fy, K.cx, K.cy, r0, r1, c0, c1, stride, c, radius)
+
+
+@njit(cache=True)
+def _roi_kernel(depth, fx, fy, cx, cy, r0, r1, c0, c1, stride, c, radius):  # pragma: no cover - compiled
+    n = ((r1 - r0 + stride - 1) // stride) * ((c1 - c0 + stride - 1) // stride)
+    out = np.empty((max(n, 0), 3))
+    k = 0
+    r2 = radius * radius
+    for i in range(r0, r1, stride):
+        for j in range(c0, c1, stride):
+            z = depth[i, j]
+            if not np.isfinite(z):
+                continue
+            x = (j - cx) / fx * z
+            y = (i - cy) / fy * z
+            if (x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2 < r2:
+                out[k, 0], out[k, 1], out[k, 2] = x, y, z
+                k += 1
+    return out[:k]
+
+
+def icp_grid(source: np.ndarray, grid: ClosestPointGrid, points: np.ndarray, normals: np.ndarray,
+             T0: np.ndarray, distance: float, iterations: int, tukey: float, tol: float) -> np.ndarray:
+    """T (4x4) mapping ``source`` (camera frame) onto the model surface (``points``, ``normals``,
+    object frame), refined from ``T0``: point-to-plane Gauss-Newton on SE(3), pairs from ``grid``
+    kept within ``distance`` [m], each weighted by Tukey's biweight (``tukey`` [m]) of its residual;
+    it stops when a step is below ``tol``."""
+    return _icp_kernel(np.ascontiguousarray(source, dtype=np.float64), grid.index, grid.origin, grid.cell,
+                       points, normals, np.asarray(T0, dtype=np.float64), distance, iterations, tukey, tol)
+
+
+@njit(cache=True)
+def _exp_se3(x):  # pragma: no cover - compiled
+    """4x4 transform of a step (rotation vector, translation) as the ICP applies it (R, then + t)."""
+    T = np.eye(4)
+    th = np.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2)
+    if th > 1e-12:
+        k = x[:3] / th
+        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        T[:3, :3] = np.eye(3) + np.sin(th) * K + (1.0 - np.cos(th)) * (K @ K)
+    T[:3, 3] = x[3:]
+    return T
+
+
+@njit(cache=True)
+def _solve_spd(H, g):  # pragma: no cover - compiled
+    """x solving (H + 1e-9 I) x = g for a symmetric positive semi-definite 6x6 H (Cholesky)."""
+    n = g.size
+    L = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            acc = H[i, j] + (1e-9 if i == j else 0.0)
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = np.sqrt(max(acc, 1e-300)) if i == j else acc / L[j, j]
+    y = np.empty(n)
+    for i in range(n):
+        acc = g[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, n):
+            acc -= L[k, i] * x[k]
+        x[i] = acc / L[i, i]
+    return x
+
+
+@njit(cache=True)
+def _icp_kernel(src, grid, lo, cell, mp, mn, T0, dist, iterations, c, tol):  # pragma: no cover
+    T = T0.copy()
+    nx, ny, nz = grid.shape
+    d2max = dist * dist
+    for _ in range(iterations):
+        H = np.zeros((6, 6))
+        g = np.zeros(6)
+        used = 0
+        a = np.empty(6)
+        p = np.empty(3)
+        for i in range(src.shape[0]):
+            for r in range(3):
+                p[r] = T[r, 0] * src[i, 0] + T[r, 1] * src[i, 1] + T[r, 2] * src[i, 2] + T[r, 3]
+            ix = int((p[0] - lo[0]) / cell)
+            iy = int((p[1] - lo[1]) / cell)
+            iz = int((p[2] - lo[2]) / cell)
+            if ix < 0 or iy < 0 or iz < 0 or ix >= nx or iy >= ny or iz >= nz:
+                continue
+            j = grid[ix, iy, iz]
+            if j < 0:
+                continue
+            q = mp[j]
+            n = mn[j]
+            if (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2 > d2max:
+                continue
+            b = n[0] * (q[0] - p[0]) + n[1] * (q[1] - p[1]) + n[2] * (q[2] - p[2])
+            if abs(b) >= c:
+                continue
+            w = (1.0 - (b / c) ** 2) ** 2
+            a[0] = p[1] * n[2] - p[2] * n[1]
+            a[1] = p[2] * n[0] - p[0] * n[2]
+            a[2] = p[0] * n[1] - p[1] * n[0]
+            a[3], a[4], a[5] = n[0], n[1], n[2]
+            for r in range(6):
+                g[r] += w * a[r] * b
+                for s in range(6):
+                    H[r, s] += w * a[r] * a[s]
+            used += 1
+        if used < 6:
+            break
+        x = _solve_spd(H, g)
+        T = _exp_se3(x) @ T
+        if np.sqrt((x**2).sum()) < tol:
+            break
+    return T
+
+
+def depth_log_likelihood(depth: np.ndarray, K: Intrinsics, R: np.ndarray, p: np.ndarray, pts: np.ndarray,
+                         sigma: float, occlusion_margin: float, ll_miss: float,
+                         ll_hidden: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per particle (rotations R (n, 3, 3), positions p (n, 3)) the summed log-likelihood of the
+    model points ``pts`` (object frame) against the measured depth, and the fraction of the points
+    inside the image that match within 2 ``sigma``: a point whose pixel is more than
+    ``occlusion_margin`` in front is hidden (``ll_hidden``), one outside the image, or behind
+    something far off, scores at most ``ll_miss``."""
+    return _ll_kernel(depth, K.fx, K.fy, K.cx, K.cy, np.ascontiguousarray(R, dtype=np.float64),
+                      np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(pts, dtype=np.float64),
+                      sigma, occlusion_margin, ll_miss, ll_hidden)
+
+
+@njit(cache=True)
+def _ll_kernel(depth, fx, fy, cx, cy, R, p, pts, s, margin, ll_miss, ll_hidden):  # pragma: no cover
+    h, w = depth.shape
+    n, m = R.shape[0], pts.shape[0]
+    ll = np.zeros(n)
+    match = np.zeros(n)
+    for k in range(n):
+        inside = 0
+        good = 0
+        total = 0.0
+        for i in range(m):
+            x = R[k, 0, 0] * pts[i, 0] + R[k, 0, 1] * pts[i, 1] + R[k, 0, 2] * pts[i, 2] + p[k, 0]
+            y = R[k, 1, 0] * pts[i, 0] + R[k, 1, 1] * pts[i, 1] + R[k, 1, 2] * pts[i, 2] + p[k, 1]
+            z = R[k, 2, 0] * pts[i, 0] + R[k, 2, 1] * pts[i, 1] + R[k, 2, 2] * pts[i, 2] + p[k, 2]
+            if z <= 0:
+                total += ll_miss
+                continue
+            u = int(np.rint(fx * x / z + cx))
+            v = int(np.rint(fy * y / z + cy))
+            if u < 0 or u >= w or v < 0 or v >= h:
+                total += ll_miss
+                continue
+            inside += 1
+            r = depth[v, u] - z
+            if not np.isfinite(r) or r < -margin:
+                total += ll_hidden
+                continue
+            total += max(-0.5 * (r / s) ** 2, ll_miss)
+            if abs(r) < 2 * s:
+                good += 1
+        ll[k] = total
+        match[k] = good / max(inside, 1)
+    return ll, match

@@ -1,0 +1,81 @@
+"""The tracker's compiled per-frame path against the plain implementations it replaces."""
+
+import numpy as np
+
+from coopkin.spatial import make_transform, rot_x, rot_z, transform_inverse
+from coopkin.vision.camera import Intrinsics, backproject
+from coopkin.vision.icp import icp_point_to_plane
+from coopkin.vision.model import box_model, l_block_model, rotation_error_deg
+from coopkin.vision.se3 import so3_exp
+from coopkin.vision.track_kernels import ClosestPointGrid, depth_log_likelihood, icp_grid, roi_points
+
+K = Intrinsics.from_fov()
+
+
+def _seen(model, T_true: np.ndarray, rng, outliers: int = 0) -> np.ndarray:
+    """Camera-frame points of the model faces facing the camera at T_true, 0.5 mm noise, plus a
+    plate 8 mm in front of the object (an occluder ICP must not follow)."""
+    pc = model.points @ T_true[:3, :3].T + T_true[:3, 3]
+    facing = np.einsum("ij,ij->i", model.normals @ T_true[:3, :3].T, -pc) > 0
+    pts = pc[facing] + rng.normal(scale=0.0005, size=pc[facing].shape)
+    c = T_true[:3, 3]
+    xy = c[:2] + rng.uniform(-0.05, 0.05, (outliers, 2))
+    plate = np.column_stack([xy, np.full(outliers, c[2] - model.radius - 0.008)])
+    return np.vstack([pts, plate])
+
+
+def test_grid_icp_finds_the_true_pose_like_the_kd_tree_icp():
+    rng = np.random.default_rng(3)
+    for model in (box_model((0.2, 0.15, 0.1), 3000), l_block_model(3000)):
+        T_true = make_transform(rot_x(0.6) @ rot_z(0.5), [0.25, -0.2, 1.1])  # three faces in view
+        scene = _seen(model, T_true, rng, outliers=300)
+        T0 = transform_inverse(T_true @ make_transform(rot_z(0.03), [0.005, -0.004, 0.003]))
+        grid = ClosestPointGrid.build(model.points, 0.012)
+        m = model
+        fast = transform_inverse(icp_grid(scene, grid, m.points, m.normals, T0, 0.012, 30, 0.006, 1e-8))
+        ref = transform_inverse(icp_point_to_plane(scene, m.points, m.normals, T0, (0.012,), 30, tukey=0.006))
+        for T in (fast, ref):
+            assert 1e3 * np.linalg.norm(T[:3, 3] - T_true[:3, 3]) < 0.3
+            assert rotation_error_deg(T_true[:3, :3], T[:3, :3], np.eye(3)[None]) < 0.2
+        start = 1e3 * np.linalg.norm(transform_inverse(T0)[:3, 3] - T_true[:3, 3])
+        assert start > 5.0
+
+
+def test_roi_points_are_the_backprojected_pixels_near_the_centre():
+    rng = np.random.default_rng(0)
+    depth = rng.uniform(0.8, 1.6, (K.height, K.width)).astype(np.float32)
+    depth[rng.random(depth.shape) < 0.2] = np.nan
+    centre, radius = np.array([0.05, -0.02, 1.2]), 0.15
+    got = roi_points(depth, K, centre, radius, 1)
+    ref = backproject(depth, K)
+    ref = ref[np.linalg.norm(ref - centre, axis=1) < radius]
+    assert got.shape[0] > 100
+    assert np.allclose(np.sort(got, axis=0), np.sort(ref, axis=0))
+    assert abs(roi_points(depth, K, centre, radius, 2).shape[0] / got.shape[0] - 0.25) < 0.05
+
+
+def test_depth_likelihood_matches_the_vectorised_reference():
+    rng = np.random.default_rng(1)
+    depth = rng.uniform(0.9, 1.3, (K.height, K.width)).astype(np.float32)
+    depth[rng.random(depth.shape) < 0.1] = np.nan
+    pts = box_model((0.2, 0.15, 0.1), 200).points
+    n = 50
+    R = so3_exp(rng.normal(scale=1.0, size=(n, 3)))
+    p = np.array([0.0, 0.0, 1.1]) + rng.normal(scale=0.3, size=(n, 3))  # some particles leave the image
+    s, margin, miss, hidden = 0.006, 0.015, -4.5, -1.0
+    ll, match = depth_log_likelihood(depth, K, R, p, pts, s, margin, miss, hidden)
+    P = np.swapaxes(R @ pts.T, 1, 2) + p[:, None, :]
+    z = P[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.rint(K.fx * P[..., 0] / z + K.cx)
+        v = np.rint(K.fy * P[..., 1] / z + K.cy)
+    inside = (u >= 0) & (u < K.width) & (v >= 0) & (v < K.height) & (z > 0)
+    zm = np.full(z.shape, np.nan)
+    zm[inside] = depth[v[inside].astype(int), u[inside].astype(int)]
+    r = zm - z
+    used = np.isfinite(r) & (r >= -margin)
+    ref = np.where(used, np.maximum(-0.5 * (r / s) ** 2, miss), hidden)
+    ref = np.where(inside, ref, miss).sum(axis=1)
+    ref_match = (used & (np.abs(r) < 2 * s)).sum(axis=1) / np.maximum(inside.sum(axis=1), 1)
+    assert 0 < inside.mean() < 1
+    assert np.allclose(ll, ref) and np.allclose(match, ref_match)
