@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 
 from coopkin.carry import GraspParams
+from coopkin.carry_loop import unsupported
 from coopkin.experiments import dual_arm
 from coopkin.kinematics import ur5_document
 from coopkin.robots.latency import LatencyModel
@@ -53,21 +54,18 @@ def carry_and_replay(physics: dict | None, run: dual_arm.RunSpec) -> dict:
                "solver": mujoco.mjtSolver(mj.opt.solver).name}
     state0 = np.empty(mujoco.mj_stateSize(mj, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(mj, d, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    ctrls = []
-    advance = world.advance
-
-    def recording_advance() -> None:
-        advance()
-        ctrls.append(d.ctrl.copy())
-
-    world.advance = recording_advance
     T0 = np.eye(4)
     T0[:3, 3] = spec_.box_start()
+    compiled = not unsupported(runner)
     t, c = time.perf_counter(), time.process_time()
     log = runner.run(T0, phases)
     loop_s, loop_cpu = time.perf_counter() - t, time.process_time() - c
-    world.advance = advance
     mujoco.mj_setState(mj, d, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    # the actuator commands of every period: with no transport delay or hold each arm's servos run
+    # its logged command (the same values the loop wrote into d.ctrl)
+    acts = np.array([m.robot._act for m in runner.team.members])
+    ctrls = np.zeros((log.n, mj.nu))
+    ctrls[:, acts] = log.qd_cmd
     t, c = time.perf_counter(), time.process_time()
     for u in ctrls:
         d.ctrl[:] = u
@@ -83,7 +81,8 @@ def carry_and_replay(physics: dict | None, run: dual_arm.RunSpec) -> dict:
     rel = rel_all[held]
     steps = len(ctrls) * world.substeps
     target = GraspParams().squeeze_force
-    return {**options, "stopped": log.stopped, "simulated_s": len(ctrls) * world.period,
+    return {**options, "compiled_period": compiled, "stopped": log.stopped,
+            "simulated_s": len(ctrls) * world.period,
             "loop_wall_s": loop_s,
             "physics_only_wall_s": physics_s, "physics_share_of_loop": physics_s / loop_s,
             "loop_cpu_s": loop_cpu, "physics_only_cpu_s": physics_cpu,

@@ -37,7 +37,7 @@ class Carry:
         def hook():
             out = observe()
             self._sample()
-            if self.runner.log.phase and self.runner.log.phase[-1] == "carry":
+            if len(self.runner.log.phase) and self.runner.log.phase[-1] == "carry":
                 self.carry_k += 1
                 if self.carry_k == FAULT_AT:
                     self.fault_t = self.world.time

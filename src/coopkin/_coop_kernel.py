@@ -265,3 +265,16 @@ def grasp_errors(T_object_d, sticks, T_base_worlds, T_base_tcps, out):  # pragma
                     s += T_base_worlds[m, i, k] * T_w[k, j]
                 T_d[i, j] = s
         pose_error_sin(T_d, T_base_tcps[m], out[m])
+
+
+@njit(cache=True)
+def damping(lambda0, w0, w):  # pragma: no cover - compiled
+    """lambda(w) of eq. 5.12: lambda0 (1 - w / w0)^2 below w0, else 0."""
+    return lambda0 * (1.0 - w / w0) ** 2 if w < w0 else 0.0
+
+
+@njit(cache=True)
+def relative_manipulability(J_r):  # pragma: no cover - compiled
+    """w_r = det(J_r J_r^T)^(1/(2(M-1))) of the relative task Jacobian (6(M-1), 6M)."""
+    n = J_r.shape[0] // 6
+    return max(np.linalg.det(J_r @ J_r.T), 0.0) ** (1.0 / (2 * n))

@@ -14,12 +14,16 @@ it has) :mod:`coopkin.guards`."""
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigError, SafetyStop, UnreachableError
+from . import _period_kernel as kernel
+from .carry_log import CarryLog
+from .carry_loop import compiled_period
+from .errors import ConfigError, CoopkinError, SafetyStop, UnreachableError
 from .guards import TouchdownDetector, carried_load, touching
 from .kinematics.inverse import ik_ur_all
 from .spatial import make_transform
@@ -33,6 +37,10 @@ GRAVITY = 9.81
 
 class GraspError(SafetyStop):
     """The grasp could not be made or was lost."""
+
+
+class CarryTimeout(CoopkinError):
+    """The carry ran past its wall-clock deadline."""
 
 
 @dataclass(frozen=True)
@@ -122,32 +130,17 @@ def _minjerk(a: float, b: float, duration: float, t: float) -> tuple[float, floa
     return a + (b - a) * s, (b - a) * ds
 
 
-@dataclass
-class CarryLog:
-    """Per-period record of the carry; ``phases`` maps each phase to its start time [s]."""
-
-    t: list[float] = field(default_factory=list)
-    phase: list[str] = field(default_factory=list)
-    p_object_d: list[np.ndarray] = field(default_factory=list)
-    R_object_d: list[np.ndarray] = field(default_factory=list)
-    T_object_measured: list[np.ndarray] = field(default_factory=list)
-    wrenches: list[np.ndarray] = field(default_factory=list)
-    forces: list[np.ndarray] = field(default_factory=list)
-    standoff: list[np.ndarray] = field(default_factory=list)
-    e: list[np.ndarray] = field(default_factory=list)
-    qd_cmd: list[np.ndarray] = field(default_factory=list)
-    q: list[np.ndarray] = field(default_factory=list)
-    observed: list[dict] = field(default_factory=list)
-    phases: dict[str, float] = field(default_factory=dict)
-    stopped: str = ""
-    squeeze_target: float = 0.0
-
-
 class CarryRunner:
     """Runs the phases on a :class:`Team` with a force source (one normal force per arm [N]) and an
     optional observer called once per period (for ground truth in simulation). ``tare`` zeroes the
     force sensors before contact; ``wrenches`` gives the last sensed wrench of each arm (M, 6) [N,
-    N m, TCP frame] for the log."""
+    N m, TCP frame] for the log.
+
+    ``truth`` (a :class:`~coopkin.sim.truth.TruthRecorder`, scores only) records every period; when
+    ``observe`` is the recorder itself (no other per-period hook) and the team allows it, each
+    period is one compiled call (:mod:`coopkin.carry_loop`), otherwise it runs in Python; both
+    run the same compiled equations. ``deadline``: a ``time.perf_counter()`` time past which the
+    carry raises :class:`CarryTimeout`."""
 
     def __init__(self, team: Team, params: GraspParams, forces: Callable[[], Sequence[float]],
                  observe: Callable[[], dict] | None = None,
@@ -161,9 +154,16 @@ class CarryRunner:
         self.progress = progress
         self.tare = tare
         self.wrenches = wrenches
-        self.log = CarryLog(squeeze_target=params.squeeze_force)
+        self.log = CarryLog(len(team.members), squeeze_target=params.squeeze_force)
+        self.truth = None
+        self.deadline: float | None = None
         self._states: list = []  # the last clock sample of every arm
         self.t = 0.0
+        self._compiled = None
+        n = len(team.members)  # the phase laws' state, shared by both paths
+        self._held, self._standoffs, self._lost = np.zeros(n, dtype=bool), np.zeros(n), np.zeros(n, dtype=int)
+        self._recent = np.zeros((max(1, round(params.squeeze_settle / team.period)), n))
+        self._depth = np.zeros(n)
         sticks = team.sticks(np.zeros(len(team.members)))
         self.squeeze = SqueezeController(-team.normals, sticks[:, :3, 3], params.squeeze_force,
                                          params.force_gain, params.force_integral_gain, params.max_depth,
@@ -214,21 +214,30 @@ class CarryRunner:
     def _record(self, phase: str, T_obj: np.ndarray, forces: np.ndarray, standoffs: np.ndarray,
                 states: list, results: list) -> None:
         lg = self.log
-        lg.t.append(self.t)
-        lg.phase.append(phase)
-        lg.p_object_d.append(T_obj[:3, 3].copy())
-        lg.R_object_d.append(T_obj[:3, :3].copy())
+        lg.reserve(1)
+        n, a = lg.n, lg.arrays
+        a["t"][n] = self.t
+        lg._phase[n] = phase
+        a["p_object_d"][n] = T_obj[:3, 3]
+        a["R_object_d"][n] = T_obj[:3, :3]
         if self.team.T_world_object_measured is not None:
-            lg.T_object_measured.append(self.team.T_world_object_measured.copy())
+            lg.measured = True
+            a["T_object_measured"][n] = self.team.T_world_object_measured
         if self.wrenches is not None:
-            lg.wrenches.append(np.array(self.wrenches(), dtype=float))
-        lg.forces.append(forces)
-        lg.standoff.append(standoffs.copy())
-        lg.e.append(np.array([r.error for r in results]))
-        lg.qd_cmd.append(np.array([r.qd for r in results]))
-        lg.q.append(np.array([s.q for s in states]))
+            lg.sensed = True
+            a["wrenches"][n] = self.wrenches()
+        a["forces"][n] = forces
+        a["standoff"][n] = standoffs
+        a["e"][n] = [r.error for r in results]
+        a["qd_cmd"][n] = [r.qd for r in results]
+        a["q"][n] = [s.q for s in states]
+        lg.n = n + 1
+        if self.truth is not None:
+            self.truth.record()
         if self.observe is not None:
-            lg.observed.append(self.observe())
+            out = self.observe()
+            if self.truth is None:
+                lg.observed_rows.append(out)
 
     def _tick(self, phase: str, T_obj: np.ndarray, twist_obj: np.ndarray, standoffs: np.ndarray,
               rates: np.ndarray, forces: np.ndarray, T_obj_now: np.ndarray | None = None) -> None:
@@ -240,14 +249,64 @@ class CarryRunner:
         self._record(phase, T_obj if T_obj_now is None else T_obj_now, forces, standoffs, states, results)
         self.t += self.team.period
 
+    def _period(self, mode: int, k: int, phase: str, s: np.ndarray, ds: np.ndarray, T: np.ndarray,
+                twist: np.ndarray, T_now: np.ndarray) -> int:
+        """One period under the phase law ``mode`` (:mod:`coopkin._period_kernel`: GIVEN standoffs
+        ``s`` [m] and rates ``ds``; TOUCH: given until a pad touches; SQUEEZE: the squeeze law, or
+        SETTLED with nothing sent; HOLD: the squeeze law with contact watched), compiled or in
+        Python. ``T``/``twist``: the reference ahead, ``T_now`` the current one."""
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise CarryTimeout("the carry ran past its time limit")
+        if self._compiled is not None:
+            code = self._compiled.tick(mode, k, s, ds, T, twist, T_now, phase)
+            if code == kernel.LOST:
+                self._contact_lost(int(self._compiled.status[1]), phase, self._compiled.monitor.last)
+            return code
+        p, dt = self.params, self.team.period
+        F = np.asarray(self.forces(), float)
+        rates = np.zeros(len(self.team.members))
+        if mode == kernel.GIVEN:
+            standoffs, rates = s, ds
+        elif mode == kernel.TOUCH:
+            self._held |= touching(F, p.touch_force)
+            self._standoffs[:] = np.where(self._held, self._standoffs, s)
+            standoffs, rates = self._standoffs.copy(), np.where(self._held, 0.0, ds)
+        elif mode == kernel.SQUEEZE:
+            recent, target = self._recent, np.asarray(p.squeeze_force, dtype=float)
+            recent[k % recent.shape[0]] = F
+            tolerance = p.squeeze_tolerance * target
+            if k + 1 >= recent.shape[0] and np.all(np.abs(recent.mean(axis=0) - target) <= tolerance) \
+                    and np.all(np.abs(recent - target) <= 2 * tolerance):
+                return kernel.SETTLED
+            self._depth[:] = self.squeeze.update(F, dt, balance=p.squeeze_balance)
+            standoffs = -self._depth
+        else:
+            self._lost[:] = np.where(np.asarray(p.touch_force) > F, self._lost + 1, 0)
+            if (self._lost >= p.lost_periods).any():
+                self._contact_lost(int(np.argmax(self._lost)), phase, F)
+            self._depth[:] = self.squeeze.update(F, dt)
+            standoffs = -self._depth
+        self._tick(phase, T, twist, standoffs, rates, F, T_now)
+        return kernel.OK
+
+    def _contact_lost(self, i: int, phase: str, F: np.ndarray) -> None:
+        raise GraspError(f"contact lost on {self.team.members[i].name} during {phase} at t = {self.t:.3f} s "
+                         f"(normal force {F.min():.2f} N): both arms stopped")
+
     def _carried_load(self) -> float:
         """The object's weight the pads carry [N] from the sensed wrenches, rotated by the arms' FK."""
+        if self._compiled is not None:
+            return self._compiled.carried_load()
         R = [(m.T_world_base @ st.T_base_tcp)[:3, :3] for m, st in zip(self.team.members, self._states,
                                                                          strict=True)]
         return carried_load(self.wrenches(), R)
 
-    def _force_standoffs(self, forces: np.ndarray) -> np.ndarray:
-        return -self.squeeze.update(forces, self.team.period)
+    def _capacity(self, obj_phases: Sequence[tuple[str, Trajectory]]) -> int:
+        """Periods the run may take at most (every phase to its time-out)."""
+        p = self.params
+        t = (p.approach_time + p.pregrasp_time + p.squeeze_timeout + p.release_time
+             + p.place_search / p.search_speed + sum(traj.duration for _, traj in obj_phases))
+        return int(np.ceil(t / self.team.period)) + len(obj_phases) + 16
 
     def run(self, T_world_object0: np.ndarray, obj_phases: Sequence[tuple[str, Trajectory]]) -> CarryLog:
         """Execute every phase; the arms are stopped however it ends. A lost contact or a failed
@@ -256,29 +315,43 @@ class CarryRunner:
         n = len(self.team.members)
         zero = np.zeros(6)
         ahead = self.team.lead  # periods of look-ahead on every reference (delay compensation)
+        T0 = np.ascontiguousarray(T_world_object0, dtype=float)
+        self.log.reserve(self._capacity(obj_phases))
+        self.log.truth = self.truth
+        if self.truth is not None:
+            self.truth.reserve(self._capacity(obj_phases))
+        self._compiled = compiled_period(self)
+        if self._compiled is not None:
+            self.log.measured = self.log.sensed = True
         try:
             self.log.phases["approach"] = self.t
-            steps = int(np.ceil(p.approach_time / dt))
-            for k in range(steps):
+            for k in range(int(np.ceil(p.approach_time / dt))):
                 s, ds = _minjerk(p.ready_standoff, p.pregrasp_standoff, p.approach_time, (k + ahead) * dt)
-                self._tick("approach", T_world_object0, zero, np.full(n, s), np.full(n, ds),
-                           np.asarray(self.forces(), float))
+                self._period(kernel.GIVEN, k, "approach", np.full(n, s), np.full(n, ds), T0, zero, T0)
             self.log.phases["pre-grasp"] = self.t
             if self.tare is not None:
                 self.tare()
-            start = self._pregrasp(T_world_object0, ahead)
+            self._held[:] = False
+            self._standoffs[:] = p.pregrasp_standoff
+            for k in range(int(np.ceil(p.pregrasp_time / dt))):
+                s, ds = _minjerk(p.pregrasp_standoff, p.contact_standoff, p.pregrasp_time, (k + ahead) * dt)
+                self._period(kernel.TOUCH, k, "pre-grasp", np.full(n, s), np.full(n, ds), T0, zero, T0)
             self.log.phases["squeeze"] = self.t
-            self._squeeze(T_world_object0, start)
-            T_end = self._carry(obj_phases, ahead) if obj_phases else T_world_object0
+            self._squeeze(T0, self._standoffs.copy())
+            T_end = self._carry(obj_phases, ahead) if obj_phases else T0
             self.log.phases["release"] = self.t
-            start = self.log.standoff[-1]
+            start = self.log.standoff[-1].copy()
+            T_end = np.ascontiguousarray(T_end, dtype=float)
             for k in range(int(np.ceil(p.release_time / dt))):
                 vals = [_minjerk(s0, p.release_standoff, p.release_time, (k + ahead) * dt) for s0 in start]
-                self._tick("release", T_end, zero, np.array([v[0] for v in vals]),
-                           np.array([v[1] for v in vals]), np.asarray(self.forces(), float))
+                self._period(kernel.GIVEN, k, "release", np.array([v[0] for v in vals]),
+                             np.array([v[1] for v in vals]), T_end, zero, T_end)
         except SafetyStop as exc:
             self.log.stopped = str(exc)
         finally:
+            if self._compiled is not None:
+                self._compiled.scatter()
+                self._compiled = None
             try:
                 self.team.stop()
             except SafetyStop as exc:  # an arm that cannot be reached stops on its own watchdog
@@ -286,39 +359,13 @@ class CarryRunner:
                     self.log.stopped = f"{self.log.stopped} ({exc})" if self.log.stopped else str(exc)
         return self.log
 
-    def _pregrasp(self, T_obj: np.ndarray, ahead: int) -> np.ndarray:
-        """Close to the contact standoff; a pad that already touches its face stops where it is.
-        Returns every pad's standoff [m] at the end."""
-        p, dt, n = self.params, self.team.period, len(self.team.members)
-        held = np.zeros(n, dtype=bool)
-        standoffs = np.full(n, p.pregrasp_standoff)
-        for k in range(int(np.ceil(p.pregrasp_time / dt))):
-            F = np.asarray(self.forces(), float)
-            held |= touching(F, p.touch_force)
-            s, ds = _minjerk(p.pregrasp_standoff, p.contact_standoff, p.pregrasp_time, (k + ahead) * dt)
-            standoffs = np.where(held, standoffs, s)
-            self._tick("pre-grasp", T_obj, np.zeros(6), standoffs, np.where(held, 0.0, ds), F)
-        return standoffs
-
     def _carry(self, obj_phases: Sequence[tuple[str, Trajectory]], ahead: int) -> np.ndarray:
         """Every object phase with the squeeze regulated and contact watched; the place phase (the
         last) ends once the support has taken the object. Returns the object pose it ends at."""
         p, dt, n = self.params, self.team.period, len(self.team.members)
-        lost = np.zeros(n, dtype=int)
-        lost_below = np.asarray(p.touch_force)  # [N]
+        self._lost[:] = 0
         zeros = np.zeros(n)
         guard = self.wrenches is not None
-
-        def tick(name: str, T: np.ndarray, twist: np.ndarray, T_now: np.ndarray) -> None:
-            nonlocal lost
-            F = np.asarray(self.forces(), float)
-            lost = np.where(lost_below > F, lost + 1, 0)
-            if (lost >= p.lost_periods).any():
-                arm = self.team.members[int(np.argmax(lost))].name
-                raise GraspError(f"contact lost on {arm} during {name} at t = {self.t:.3f} s "
-                                 f"(normal force {F.min():.2f} N): both arms stopped")
-            self._tick(name, T, twist, self._force_standoffs(F), zeros, F, T_now)
-
         for i, (name, traj) in enumerate(obj_phases):
             self.log.phases[name] = self.t
             place = guard and i == len(obj_phases) - 1
@@ -328,7 +375,7 @@ class CarryRunner:
             last = s.t.shape[0] - 1
             for k in range(s.t.shape[0]):
                 j = min(k + ahead, last)
-                tick(name, poses[j], twists[j], poses[k])
+                self._period(kernel.HOLD, k, name, zeros, zeros, poses[j], twists[j], poses[k])
                 if place and touchdown.update(self._carried_load()):
                     return self._held_pose(poses[k])
                 if self.progress and k % 100 == 0:
@@ -340,7 +387,7 @@ class CarryRunner:
         v = np.array([0.0, 0.0, -p.search_speed, 0.0, 0.0, 0.0])
         for k in range(int(np.ceil(p.place_search / (p.search_speed * dt)))):
             T = make_transform(end.R, end.p + v[:3] * (k + 1) * dt)
-            tick(obj_phases[-1][0], T, v, T)
+            self._period(kernel.HOLD, k, obj_phases[-1][0], zeros, zeros, T, v, T)
             if touchdown.update(self._carried_load()):
                 return self._held_pose(T)
         raise GraspError(f"the support was not found within {1e3 * p.place_search:.0f} mm below the "
@@ -349,8 +396,7 @@ class CarryRunner:
 
     def _held_pose(self, T_ref: np.ndarray) -> np.ndarray:
         """Where the arms hold the object now (their measured object pose, else the reference)."""
-        T = self.team.T_world_object_measured
-        return T_ref if T is None else T.copy()
+        return self.log.T_object_measured[-1].copy() if len(self.log.T_object_measured) else T_ref
 
     def _squeeze(self, T_obj: np.ndarray, standoffs: np.ndarray) -> None:
         """Press, each pad seeking its own face from its ``standoffs`` [m], the pads' forces evened
@@ -360,21 +406,17 @@ class CarryRunner:
         From then on the squeeze may move each pad up to ``max_depth`` from where it settled."""
         p, dt = self.params, self.team.period
         n = len(self.team.members)
-        window = max(1, round(p.squeeze_settle / dt))
-        recent = np.zeros((window, n))
         target = np.asarray(p.squeeze_force, dtype=float)
         self.squeeze.reset(-np.asarray(standoffs, float), bound=p.search_depth)
-        depth = -np.asarray(standoffs, float)
+        self._depth[:] = -np.asarray(standoffs, float)
+        self._recent[:] = 0.0
+        zero, zeros = np.zeros(6), np.zeros(n)
         for k in range(int(np.ceil(p.squeeze_timeout / dt))):
-            F = np.asarray(self.forces(), float)
-            recent[k % window] = F
-            tolerance = p.squeeze_tolerance * target
-            if k + 1 >= window and np.all(np.abs(recent.mean(axis=0) - target) <= tolerance) \
-                    and np.all(np.abs(recent - target) <= 2 * tolerance):
-                self.squeeze.reset(depth, center=depth)
+            if self._period(kernel.SQUEEZE, k, "squeeze", zeros, zeros, T_obj, zero, T_obj) == kernel.SETTLED:
+                self.squeeze.reset(self._depth, center=self._depth.copy())
                 return
-            depth = self.squeeze.update(F, dt, balance=p.squeeze_balance)
-            self._tick("squeeze", T_obj, np.zeros(6), -depth, np.zeros(n), F)
+        F, depth = self.log.forces[-1], self._depth
+        tolerance = p.squeeze_tolerance * target
         i = int(np.argmin(np.abs(F - target) <= tolerance))
         raise GraspError(f"squeeze did not reach {np.round(p.squeeze_force, 1)} N within "
                          f"{p.squeeze_timeout:.1f} s ({self.team.members[i].name} at {F[i]:.2f} N, "

@@ -96,8 +96,7 @@ def relative_manipulability(J_r: np.ndarray) -> float:
     """w_r = det(J_r J_r^T)^(1/(2(M-1))) of the relative task Jacobian (6(M-1), 6M): for two arms
     sqrt(det(A_1 A_1^T + A_2 A_2^T)) >= max_i w_i, so it vanishes only when every arm loses the same
     direction; the root keeps the units of one arm's w for any M."""
-    n = J_r.shape[0] // 6
-    return float(max(np.linalg.det(J_r @ J_r.T), 0.0) ** (1.0 / (2 * n)))
+    return float(_kernel.relative_manipulability(np.ascontiguousarray(J_r, dtype=float)))
 
 
 def prioritized_solve(J_r: np.ndarray, xd_r: np.ndarray, J_a: np.ndarray, xd_a: np.ndarray,
@@ -136,7 +135,7 @@ class CooperativeGains:
 
     def damping(self, w: float) -> float:
         """lambda(w) of eq. 5.12 with this lambda0 and w0."""
-        return self.lambda0 * (1.0 - w / self.w0) ** 2 if w < self.w0 else 0.0
+        return float(_kernel.damping(self.lambda0, self.w0, float(w)))
 
 
 class CooperativeStep(NamedTuple):

@@ -5,13 +5,13 @@ exact contact force (which only scores the run)."""
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
 
+from ._period_kernel import ft_measure, ft_tare
 from .errors import ConfigError
 from .sim.contacts import ContactForces
 
@@ -55,48 +55,76 @@ class FTSensor:
     """One sensor (or ``count`` alike sensors read together, readings (count, 6)) sampled once per
     control period ``dt`` [s]; ``rng`` draws the bias and noise (sensor by sensor, so a batch of
     ``count`` reads exactly as ``count`` single sensors sharing ``rng``). :meth:`tare` zeroes it on
-    its last ``tare_samples`` readings."""
+    its last ``tare_samples`` readings. ``noise_block``: readings whose noise is drawn at once (the
+    same values as one draw per reading when nothing else draws from ``rng`` meanwhile)."""
 
     def __init__(self, spec: FTSensorSpec, dt: float, rng: np.random.Generator,
-                 tare_samples: int = 32, count: int | None = None) -> None:
+                 tare_samples: int = 32, count: int | None = None, noise_block: int = 1) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise ConfigError(f"sensor period must be positive [s], got {dt}")
         if count is not None and count < 1:
             raise ConfigError(f"a sensor batch needs count >= 1, got {count}")
+        if noise_block < 1:
+            raise ConfigError(f"noise_block must be >= 1, got {noise_block}")
         self.spec = spec
         self.rng = rng
         self._shape = (6,) if count is None else (count, 6)
-        self.bias = np.array([np.concatenate([rng.uniform(-spec.bias_force, spec.bias_force, 3),
-                                              rng.uniform(-spec.bias_torque, spec.bias_torque, 3)])
-                              for _ in range(1 if count is None else count)]).reshape(self._shape)
-        self._sigma = np.array([spec.noise_force] * 3 + [spec.noise_torque] * 3)
-        self._range = np.array([spec.range_force] * 3 + [spec.range_torque] * 3)
-        self._low = -self._range
-        self._alpha = 1.0 if spec.cutoff_hz <= 0 else 1.0 - np.exp(-2 * np.pi * spec.cutoff_hz * dt)
-        self._state: np.ndarray | None = None
-        self.offset = np.zeros(self._shape)
+        C = 1 if count is None else count
+        #: Every array below is (C, 6), updated in place by the compiled reading
+        #: (:func:`coopkin._period_kernel.ft_measure`); the public ones are shown in ``_shape``.
+        self.bias2 = np.array([np.concatenate([rng.uniform(-spec.bias_force, spec.bias_force, 3),
+                                               rng.uniform(-spec.bias_torque, spec.bias_torque, 3)])
+                               for _ in range(C)])
+        self.sigma = np.array([spec.noise_force] * 3 + [spec.noise_torque] * 3)
+        self.range = np.array([spec.range_force] * 3 + [spec.range_torque] * 3)
+        self.alpha = 1.0 if spec.cutoff_hz <= 0 else 1.0 - np.exp(-2 * np.pi * spec.cutoff_hz * dt)
+        self.state = np.zeros((C, 6))
+        self.offset2 = np.zeros((C, 6))
+        self.last2 = np.zeros((C, 6))
+        self.history = np.zeros((max(1, int(tare_samples)), C, 6))
+        #: [filter started, readings kept, next history slot, next noise row]
+        self.counters = np.zeros(4, dtype=np.int64)
+        self.noise = np.zeros((int(noise_block), C, 6))
+        self.counters[3] = self.noise.shape[0]
         self.saturated = False
-        self._history: deque[np.ndarray] = deque(maxlen=max(1, int(tare_samples)))
-        #: The last reading (tare removed) [N, N m].
-        self.last = np.zeros(self._shape)
+
+    @property
+    def bias(self) -> np.ndarray:
+        """The bias of every axis [N, N m]."""
+        return self.bias2.reshape(self._shape)
+
+    @property
+    def offset(self) -> np.ndarray:
+        """The tare offset [N, N m]."""
+        return self.offset2.reshape(self._shape)
+
+    @property
+    def last(self) -> np.ndarray:
+        """The last reading (tare removed) [N, N m]."""
+        return self.last2.reshape(self._shape)
+
+    def refill(self) -> None:
+        """Draw the next block of noise once the current one is used up."""
+        if self.counters[3] >= self.noise.shape[0]:
+            self.noise[:] = self.rng.normal(0.0, 1.0, self.noise.shape)
+            self.counters[3] = 0
 
     def measure(self, wrench_true: npt.ArrayLike) -> np.ndarray:
         """This period's reading (force, torque in the sensor frame) of the true wrench, tare removed."""
-        w = np.asarray(wrench_true, dtype=float)
-        r = self._range
-        self.saturated = bool((np.abs(w) > r).any())
-        raw = (np.minimum(np.maximum(w, self._low), r) + self.bias   # clipped to the range
-               + self.rng.normal(0.0, 1.0, self._shape) * self._sigma)
-        self._state = raw if self._state is None else self._state + self._alpha * (raw - self._state)
-        self._history.append(self._state.copy())
-        self.last = self._state - self.offset
+        w = np.ascontiguousarray(np.broadcast_to(np.asarray(wrench_true, dtype=float), self._shape))
+        self.refill()
+        row = self.counters[3]
+        self.saturated = bool(ft_measure(w.reshape(-1, 6), self.bias2, self.sigma, self.range,
+                                         self.noise[row], self.alpha, self.state, self.history, self.counters,
+                                         self.offset2, self.last2))
+        self.counters[3] = row + 1
         return self.last.copy()
 
     def tare(self) -> None:
         """Zero the sensor: the mean of its recent readings (taken without contact) becomes the offset."""
-        if not self._history:
+        if self.counters[1] == 0:
             raise ConfigError("a sensor can only be tared after it has been read")
-        self.offset = np.mean(self._history, axis=0)
+        ft_tare(self.history, self.counters, self.offset2)
 
 
 def contact_wrench(model: mujoco.MjModel, data: mujoco.MjData, geom: int, others: set[int],
@@ -116,13 +144,14 @@ class PadSensors:
     N m, TCP frame]. ``sensor`` is a key of :data:`SENSORS` or a spec."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, pads: list, tcp_sites: list[int],
-                 sensor: str | FTSensorSpec, dt: float, seed: int = 0) -> None:
+                 sensor: str | FTSensorSpec, dt: float, seed: int = 0, noise_block: int = 256) -> None:
         if isinstance(sensor, str) and sensor not in SENSORS:
             raise ConfigError(f"unknown force sensor {sensor!r}; choose one of {sorted(SENSORS)}")
         self.model, self.data, self.sites = model, data, np.asarray(tcp_sites, dtype=int)
         self.contacts = ContactForces(model, data, pads, self.sites)
         self.spec = SENSORS[sensor] if isinstance(sensor, str) else sensor
-        self.sensors = FTSensor(self.spec, dt, np.random.default_rng(seed), count=len(pads))
+        self.sensors = FTSensor(self.spec, dt, np.random.default_rng(seed), count=len(pads),
+                                noise_block=noise_block)  # its own generator: drawn ahead, same noise
 
     def __call__(self) -> np.ndarray:
         return -self.sensors.measure(self.contacts.read().local)[:, 2]

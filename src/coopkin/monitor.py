@@ -8,6 +8,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from ._period_kernel import SATURATED, force_check, within_limits
 from .errors import ConfigError, SafetyStop
 from .kinematics.model import JointLimits
 
@@ -29,24 +30,28 @@ class ForceMonitor:
         self.period = float(period)
         self.limit = saturation * float(range_n)
         self.frozen_periods = None if frozen_s is None else max(2, int(np.ceil(frozen_s / period)))
-        self._last: np.ndarray | None = None
-        self._same = np.zeros(len(self.names), dtype=int)
+        #: The compiled check's state (:func:`coopkin._period_kernel.force_check`): the last reading,
+        #: how often each arm's repeated, [a reading is kept], and the status (code, arm).
+        self.last = np.zeros(len(self.names))
+        self.same = np.zeros(len(self.names), dtype=np.int64)
+        self.counters = np.zeros(1, dtype=np.int64)
+        self._status = np.zeros(4, dtype=np.int64)
 
     def __call__(self) -> np.ndarray:
-        F = np.asarray(self.source(), dtype=float)
-        over = np.abs(F) >= self.limit
-        if over.any():
-            i = int(np.argmax(over))
+        F = np.ascontiguousarray(self.source(), dtype=float)
+        if force_check(F, self.limit, self.frozen_periods or 0, self.last, self.same, self.counters,
+                       self._status):
+            self.raise_for(F)
+        return F
+
+    def raise_for(self, F: np.ndarray) -> None:
+        """Raise the SafetyStop of the reading ``F`` [N] the compiled check refused."""
+        code, i = int(self._status[0]), int(self._status[1])
+        if code == SATURATED:
             raise SafetyStop(f"force sensor of {self.names[i]} saturated ({F[i]:.1f} N, range "
                              f"{self.limit:.0f} N): every arm stopped")
-        if self._last is not None and self.frozen_periods is not None:
-            self._same = np.where(self._last == F, self._same + 1, 0)
-            if (self._same >= self.frozen_periods - 1).any():
-                i = int(np.argmax(self._same))
-                raise SafetyStop(f"force sensor of {self.names[i]} frozen (the same reading {F[i]:.3f} N "
-                                 f"for {self.frozen_periods * self.period:.3f} s): every arm stopped")
-        self._last = F
-        return F
+        raise SafetyStop(f"force sensor of {self.names[i]} frozen (the same reading {F[i]:.3f} N "
+                         f"for {self.frozen_periods * self.period:.3f} s): every arm stopped")
 
 
 class TeamLimitCheck:
@@ -60,8 +65,8 @@ class TeamLimitCheck:
 
     def at_limit(self, qs: Sequence[np.ndarray]) -> list[tuple[int, list[str]]]:
         """(arm index, joints at a limit) of every arm (rows of ``qs`` [rad]) with one."""
-        q = np.asarray(qs, dtype=float)
-        if (q > self._lo).all() and (q < self._hi).all():
+        q = np.ascontiguousarray(qs, dtype=float)
+        if within_limits(q, self._lo, self._hi):
             return []
         return [(i, at) for i, (lim, qi) in enumerate(zip(self.limits, q, strict=True))
                 if (at := joints_at_limit(lim, qi, self.margin))]
@@ -70,8 +75,7 @@ class TeamLimitCheck:
 def joints_at_limit(limits: JointLimits, q: np.ndarray, margin: float = LIMIT_MARGIN) -> list[str]:
     """The joints of ``q`` [rad] at (or beyond) a position limit, as readable strings."""
     q = np.asarray(q, dtype=float)
-    lo, hi = limits.q_min + margin, limits.q_max - margin
-    if (q > lo).all() and (q < hi).all():
+    if within_limits(q, limits.q_min + margin, limits.q_max - margin):
         return []
     bad = np.flatnonzero((q <= limits.q_min + margin) | (q >= limits.q_max - margin))
     return [f"joint {j + 1} at {q[j]:.4f} rad (limits [{limits.q_min[j]:.4f}, {limits.q_max[j]:.4f}])"

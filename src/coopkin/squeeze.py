@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ._period_kernel import squeeze_update
 from .errors import ConfigError
 
 
@@ -40,7 +41,8 @@ def internal_projector(W: np.ndarray) -> np.ndarray:
 
 class SqueezeController:
     """PI regulation of the internal normal force to ``target`` [N] (one for every pad, or one per
-    pad); gains [m/N], [m/(N s)].
+    pad); gains [m/N], [m/(N s)]. The law is compiled (:func:`coopkin._period_kernel.squeeze_update`)
+    and updates :attr:`integral` in place.
 
     When the target forces on the faces are not internal (e.g. equal forces on -x, +x and +y: the +y
     pad's push is carried by the side pads' friction, which the normal-force grasp map does not
@@ -68,7 +70,7 @@ class SqueezeController:
         #: What the loop regulates: the internal part for two pads; every pad's own force for three or
         #: more, whose grasp is statically indeterminate (the internal forces leave the moments that
         #: balance the pads' forces against each other to nobody).
-        self.regulated = self.P if M <= 2 else np.eye(M)
+        self.regulated = np.ascontiguousarray(self.P if M <= 2 else np.eye(M))
         self.integral = np.zeros(M)
         self.center = np.zeros(M)
         self.bound = np.full(M, self.max_depth)
@@ -77,12 +79,12 @@ class SqueezeController:
         """Start the integral at the pads' current depth [m] (positive: inside the face); from now on
         each command stays within ``bound`` (default ``max_depth``) of ``center`` [m]."""
         M = self.integral.shape[0]
-        self.integral = np.broadcast_to(np.asarray(depth, dtype=float), (M,)).copy()
-        self.center = np.broadcast_to(np.asarray(center, dtype=float), (M,)).copy()
         b = self.max_depth if bound is None else float(bound)
         if not (np.isfinite(b) and b >= 0):
             raise ConfigError(f"squeeze bound must be finite and >= 0 [m], got {b}")
-        self.bound = np.full(M, b)
+        self.integral[:] = np.broadcast_to(np.asarray(depth, dtype=float), (M,))  # in place: the compiled
+        self.center[:] = np.broadcast_to(np.asarray(center, dtype=float), (M,))   # loop holds these arrays
+        self.bound[:] = b
 
     def internal(self, forces: npt.ArrayLike) -> np.ndarray:
         """The internal part P f of the measured normal forces [N]."""
@@ -91,21 +93,10 @@ class SqueezeController:
     def update(self, forces: npt.ArrayLike, dt: float, balance: float = 0.0) -> np.ndarray:
         """Depths (M,) [m] for the measured normal forces, ``balance`` (0-1) the gain fraction on the
         part of the error the internal forces leave; the pads' standoffs are their negatives."""
-        e = self.f_target - np.asarray(forces, dtype=float)
-        each = balance != 0.0
-        if each:
-            if not 0.0 < balance <= 1.0:
-                raise ConfigError(f"squeeze balance must be in [0, 1], got {balance}")
-            internal = self.regulated @ e
-            e = internal + balance * (e - internal)
-        else:
-            e = self.regulated @ e
-        trial = self.integral + self.ki * e * dt
-        lo, hi = self.center - self.bound, self.center + self.bound
-        u = trial + self.kp * e
-        free = ~(((u > hi) & (e > 0)) | ((u < lo) & (e < 0)))  # clamping anti-windup
-        if each:
-            self.integral = np.where(free, trial, self.integral)
-        elif free.all():
-            self.integral = trial
-        return np.minimum(np.maximum(self.integral + self.kp * e, lo), hi)  # clip
+        if balance != 0.0 and not 0.0 < balance <= 1.0:
+            raise ConfigError(f"squeeze balance must be in [0, 1], got {balance}")
+        out = np.empty(self.integral.shape[0])
+        squeeze_update(self.f_target, np.ascontiguousarray(forces, dtype=float), self.regulated,
+                       self.integral, self.center, self.bound, self.kp, self.ki, float(dt), float(balance),
+                       out)
+        return out

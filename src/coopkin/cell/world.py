@@ -24,6 +24,7 @@ from ..robots.latency import LatencyModel
 from ..robots.sim import SimWorld, sim_arms
 from ..sim.contacts import ContactForces
 from ..sim.scene import ArmMount, BoxSpec, PadSpec, SceneSpec, scene_spec
+from ..sim.truth import TruthRecorder
 from ..spatial import make_transform
 from ..team import Member, Team
 from ..trajectory import Trajectory
@@ -35,7 +36,8 @@ Q_SEED = np.array([-0.3, -0.9, 1.6, -0.8, 1.2, 1.6])
 
 
 class CarryWorld(NamedTuple):
-    """A cell assembled on the simulation; ``observe`` reads the ground truth (to score only)."""
+    """A cell assembled on the simulation; its runner's ``truth`` records the ground truth (to score
+    only)."""
 
     cell: Cell
     scene: SceneSpec
@@ -184,38 +186,24 @@ def build(cell: Cell, latency: LatencyModel | Sequence[LatencyModel] | None = No
     mj, d = world.mj_model, world.mj_data
     pads = [(f"{n}_pad", ["box_geom"]) for n in names]
     supports = ["table"] + (["riser"] if scene.riser_height > 0 else [])
-    contacts = ContactForces(mj, d, [*pads, ("box_geom", supports)], version=lambda: world.state_version)
-    n_pads = len(pads)
-    box_id = mj.body("box").id
+    recorder = TruthRecorder(world, names, supports)
     tcp_ids = [mj.site(f"{n}_tcp").id for n in names]
 
     model_of_sensor = sensor or cell.controller.force_sensor
     sensed = (None if model_of_sensor == "exact" else
               PadSensors(mj, d, pads, tcp_ids, model_of_sensor, world.period, seed))
-
-    def pose(xmat: np.ndarray, xpos: np.ndarray) -> np.ndarray:
-        T = np.empty((4, 4))
-        T[:3, :3] = xmat.reshape(3, 3)
-        T[:3, 3] = xpos
-        T[3] = (0.0, 0.0, 0.0, 1.0)
-        return T
+    contacts = ContactForces(mj, d, pads, version=lambda: world.state_version)
 
     def forces() -> list[float]:
-        return contacts.read().normal[:n_pads].tolist()
-
-    def observe() -> dict:
-        normal = contacts.read().normal
-        return {"box": pose(d.xmat[box_id], d.xpos[box_id]),
-                "tcp": [pose(d.site_xmat[i], d.site_xpos[i]) for i in tcp_ids],
-                "forces_true": normal[:n_pads].tolist(),
-                "torque": [r.joint_torque() for r in robots], "support_force": float(normal[n_pads])}
+        return contacts.read().normal.tolist()
 
     source = forces
     if sensed is not None:
         spec_s = sensed.spec
         source = ForceMonitor(sensed, names, world.period, spec_s.range_force,
                               frozen_s=0.05 if spec_s.noise_force > 0 else None)
-    runner, phases, T0, q0 = plan(cell, team, params, source, observe)
+    runner, phases, T0, q0 = plan(cell, team, params, source, recorder)
+    runner.truth = recorder
     if sensed is not None:
         runner.tare, runner.wrenches = sensed.tare, sensed.wrenches
     for r, q in zip(robots, q0, strict=True):

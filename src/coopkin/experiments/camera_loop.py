@@ -196,7 +196,7 @@ class CameraLoop:
             return make_transform(d.xmat[box_id].reshape(3, 3), d.xpos[box_id])
 
         def commanded() -> np.ndarray:
-            return runner.log.p_object_d[-1].copy() if runner.log.p_object_d else box_start(p.plan)
+            return runner.log.p_object_d[-1].copy() if len(runner.log.p_object_d) else box_start(p.plan)
 
         self.tap = FrameTap(sim, trk, truth, commanded, self.t_loss)
         observe = runner.observe

@@ -88,7 +88,7 @@ def carry_metrics(log: CarryLog, names: list[str], models: list[ArmModel], param
                                for Rd, T in zip(log.R_object_d, box, strict=True)]))
     carry = phase == "carry"
     f_err = (forces - np.asarray(log.squeeze_target)).mean(axis=1)
-    if log.T_object_measured:
+    if len(log.T_object_measured):
         est = np.asarray(log.T_object_measured)
         est_err = 1e3 * np.linalg.norm(est[:, :3, 3] - box[-est.shape[0]:, :3, 3], axis=1)
         out["object_estimate_error_peak_mm"] = float(est_err[held[-est.shape[0]:]].max())

@@ -190,7 +190,7 @@ def track_carry(model: ArmModel | None, *, t_loss: float | None = 12.0, seed: in
     tap = FrameTap(cam, trk, truth, lambda: commanded["p"].copy(), t_loss)
 
     def observe_and_track() -> dict:
-        if runner.log.p_object_d:
+        if len(runner.log.p_object_d):
             commanded["p"] = runner.log.p_object_d[-1]
         tap(world.time)
         return observe()

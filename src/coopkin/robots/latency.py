@@ -5,11 +5,11 @@ one's minimum time has run out (the document's controller-side speedj loop with 
 from __future__ import annotations
 
 import zlib
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._period_kernel import pipe_push
 from ..errors import ConfigError
 
 
@@ -42,20 +42,26 @@ class CommandPipe:
     def __init__(self, latency: LatencyModel, period: float, dof: int, stream: str = "") -> None:
         self.latency = latency
         self.hold_cycles = max(1, int(np.ceil(latency.hold_s / period - 1e-9)))
-        self._queue: deque[np.ndarray] = deque([np.zeros(dof)] * latency.delay_cycles)
+        #: The fixed delay's commands in flight (a ring, ``head[0]`` the oldest), the held command
+        #: and its age ``age[0]`` [periods]: updated in place by the compiled push
+        #: (:func:`coopkin._period_kernel.pipe_push`), which the carry's compiled period also runs.
+        self.ring = np.zeros((max(1, latency.delay_cycles), dof))
+        self.head = np.zeros(1, dtype=np.int64)
+        self.held = np.zeros(dof)
+        self.age = np.full(1, self.hold_cycles, dtype=np.int64)
         self._rng = (np.random.default_rng([latency.seed, zlib.crc32(stream.encode())])
                      if latency.jitter_cycles else None)
         self._pending: list[tuple[int, int, np.ndarray]] = []  # (arrival cycle, sent cycle, command)
         self._cycle = 0
         self._newest = -1
         self._arrived = np.zeros(dof)
-        self._held = np.zeros(dof)
-        self._age = self.hold_cycles
 
-    def _transport(self, cmd: np.ndarray) -> np.ndarray:
-        if self._rng is None:
-            self._queue.append(cmd.copy())
-            return self._queue.popleft()
+    @property
+    def jitter(self) -> bool:
+        """Whether each command's delay is drawn (jitter), so commands may overtake each other."""
+        return self._rng is not None
+
+    def _jittered(self, cmd: np.ndarray) -> np.ndarray:
         lat = self.latency
         lo = max(0, lat.delay_cycles - lat.jitter_cycles)
         delay = int(self._rng.integers(lo, lat.delay_cycles + 1))
@@ -72,18 +78,20 @@ class CommandPipe:
 
     def push(self, cmd: np.ndarray) -> np.ndarray:
         """Feed this period's command; returns what the arm executes this period."""
-        arrived = self._transport(cmd)
-        if self._age >= self.hold_cycles:
-            self._held = arrived
-            self._age = 0
-        self._age += 1
-        return self._held
+        out = np.empty(self.held.shape[0])
+        cmd = np.ascontiguousarray(cmd, dtype=float)
+        if self.jitter:
+            pipe_push(self._jittered(cmd), self.ring, self.head, 0, self.held, self.age, self.hold_cycles,
+                      out)
+        else:
+            pipe_push(cmd, self.ring, self.head, self.latency.delay_cycles, self.held, self.age,
+                      self.hold_cycles, out)
+        return out
 
     def clear(self) -> None:
         """Drop everything in flight (after a stop)."""
-        for i in range(len(self._queue)):
-            self._queue[i] = np.zeros_like(self._held)
+        self.ring[:] = 0.0
         self._pending.clear()
-        self._arrived = np.zeros_like(self._held)
-        self._held = np.zeros_like(self._held)
-        self._age = self.hold_cycles
+        self._arrived = np.zeros_like(self.held)
+        self.held[:] = 0.0
+        self.age[0] = self.hold_cycles

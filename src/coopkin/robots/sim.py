@@ -153,18 +153,25 @@ class SimArm(Robot):
             q = d.qpos[self._qadr] + self.encoder_offset
             return RobotState(self.world.time, q, d.qvel[self._vadr].copy(),
                               forward_kinematics(self.model, q))
-        T_base_world = self._T_base_world
-        if T_base_world is None:
-            T_world_base = np.eye(4)
-            T_world_base[:3, :3] = d.xmat[self._base].reshape(3, 3)
-            T_world_base[:3, 3] = d.xpos[self._base]
-            T_base_world = transform_inverse(T_world_base)
-            if self.world.state_version > 0:  # computed by MuJoCo: the base is fixed, invert it once
-                self._T_base_world = T_base_world
         T_world_tcp = self._T_world_tcp
         T_world_tcp[:3, :3] = d.site_xmat[self._site].reshape(3, 3)
         T_world_tcp[:3, 3] = d.site_xpos[self._site]
-        return RobotState(d.time, d.qpos[self._qadr], d.qvel[self._vadr], T_base_world @ T_world_tcp)
+        T_base_tcp = self.T_base_world_sim() @ T_world_tcp
+        return RobotState(d.time, d.qpos[self._qadr], d.qvel[self._vadr], T_base_tcp)
+
+    def T_base_world_sim(self) -> np.ndarray:
+        """The inverse of the simulated base's pose (computed by MuJoCo; the base is fixed, so it is
+        inverted once the world has been placed or stepped)."""
+        if self._T_base_world is not None:
+            return self._T_base_world
+        d = self.world.mj_data
+        T_world_base = np.eye(4)
+        T_world_base[:3, :3] = d.xmat[self._base].reshape(3, 3)
+        T_world_base[:3, 3] = d.xpos[self._base]
+        T_base_world = transform_inverse(T_world_base)
+        if self.world.state_version > 0:
+            self._T_base_world = T_base_world
+        return T_base_world
 
     def joint_torque(self) -> np.ndarray:
         """Torque each joint's motor delivers [N m]: the servo's plus the gravity compensation

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..carry import GRAVITY, GraspParams
+from ..carry import GRAVITY, CarryTimeout, GraspParams
 from ..cell import Cell
 from ..cell.world import arm_models, grasp_params, scene_of
 from ..cell.world import build as build_cell
@@ -19,17 +19,13 @@ from ..errors import ConfigError, CoopkinError
 from ..experiments import dual_arm
 from ..ftsensor import SENSORS
 from ..robots.latency import LatencyModel
-from ..sim.contacts import ContactForces
 from ..sim.scene import PadSpec, SceneSpec
+from ..sim.truth import TruthRecorder
 from .perturbation import Perturbation, Spread, draw
 
 HELD = ("lift-off", "carry", "place")
 #: Error [m] below the reference height beyond which the box has fallen (dropped).
 DROP_HEIGHT = 0.03
-
-
-class TrialTimeout(CoopkinError):
-    """A trial ran past its wall-clock bound."""
 
 
 @dataclass(frozen=True)
@@ -113,52 +109,8 @@ class TrialSetup:
                 "squeeze_force_n": self.grasp().squeeze_force, "time_limit_s": self.time_limit_s}
 
 
-class _Recorder:
-    """Preallocated per-period ground truth, filled by the runner's observer."""
-
-    def __init__(self, world, names: list[str], n: int, deadline: float, inner=None) -> None:
-        self.inner = inner  # the runner's own observer (box and TCP poses), kept only for a log
-        m, self.d = world.mj_model, world.mj_data
-        self.pads = ContactForces(m, self.d, [(f"{a}_pad", ["box_geom"]) for a in names])
-        self.deadline, self.k = deadline, 0
-        box = m.body("box")
-        self.box_id = box.id
-        jnt = m.jnt_dofadr[m.body_jntadr[box.id]]
-        self.box_v = slice(int(jnt), int(jnt) + 3)
-        self.qadr = np.array([[m.joint(f"{a}_joint{j + 1}").qposadr[0] for j in range(6)] for a in names])
-        self.sites = np.array([m.site(f"{a}_tcp").id for a in names])
-        self.tcp = np.empty((n, len(names), 3))
-        self.p = np.empty((n, 3))
-        self.v = np.empty((n, 3))
-        self.quat = np.empty((n, 4))
-        self.F = np.empty((n, len(names)))
-        self.q = np.empty((n, len(names), 6))
-
-    def __call__(self) -> dict:
-        if time.perf_counter() > self.deadline:
-            raise TrialTimeout("trial ran past its time limit")
-        k, d = self.k, self.d
-        if k >= self.p.shape[0]:
-            raise TrialTimeout("trial ran longer than its planned duration")
-        self.p[k] = d.xpos[self.box_id]
-        self.v[k] = d.qvel[self.box_v]
-        self.quat[k] = d.xquat[self.box_id]
-        self.F[k] = self.pads.read().normal
-        self.q[k] = d.qpos[self.qadr]
-        self.tcp[k] = d.site_xpos[self.sites]
-        self.k += 1
-        return {} if self.inner is None else self.inner()
-
-
-def _planned_periods(setup: TrialSetup, phases: list) -> int:
-    p = setup.grasp()
-    t = (p.approach_time + p.pregrasp_time + p.squeeze_timeout + p.release_time
-         + p.place_search / p.search_speed + sum(traj.duration for _, traj in phases))
-    return int(np.ceil(t / setup.nominal().controller.period)) + len(phases) + 16
-
-
-def _score(setup: TrialSetup, pert: Perturbation, rec: _Recorder, log, model, world) -> dict:
-    n = rec.k
+def _score(setup: TrialSetup, pert: Perturbation, rec: TruthRecorder, log, model, world) -> dict:
+    n = rec.n
     phase = np.asarray(log.phase[:n])
     held = np.isin(phase, HELD)
     out: dict = {"completed": not log.stopped and "release" in log.phases, "stopped": log.stopped}
@@ -171,7 +123,8 @@ def _score(setup: TrialSetup, pert: Perturbation, rec: _Recorder, log, model, wo
     p_d = np.asarray(log.p_object_d[:n])
     if not np.any(held):
         return {**out, "dropped": False, "contact_lost": False, "held_s": 0.0}
-    err = np.linalg.norm(rec.p[:n] - p_d, axis=1)[held]
+    p_box = rec.T_box[:n, :3, 3]
+    err = np.linalg.norm(p_box - p_d, axis=1)[held]
     F = rec.F[:n][held]
     dt = world.period
     a = np.diff(rec.v[:n], axis=0, prepend=rec.v[:1]) / dt
@@ -179,9 +132,9 @@ def _score(setup: TrialSetup, pert: Perturbation, rec: _Recorder, log, model, wo
     mu = max(pert.pad_friction, pert.box_friction)  # MuJoCo combines friction by the maximum
     margin = mu * F.sum(axis=1) / np.maximum(need, 1e-9)
     w = np.clip(np.abs(rec.quat[:n, 0][held]), 0.0, 1.0)
-    rel = rec.p[:n, None, :][held] - rec.tcp[:n][held]  # box centre seen from each pad (world axes)
+    rel = p_box[:, None, :][held] - rec.T_tcp[:n, :, :3, 3][held]  # box centre seen from each pad (world)
     slip = np.linalg.norm(rel - rel[0], axis=2).max()
-    fell = bool(np.any(rec.p[:n, 2][held] < p_d[held, 2] - DROP_HEIGHT))
+    fell = bool(np.any(p_box[:, 2][held] < p_d[held, 2] - DROP_HEIGHT))
     if log.stopped:
         z_ref = p_d[held][-1, 2]
         world.mj_data.ctrl[:] = 0.0
@@ -212,7 +165,7 @@ def _write_mcap(path: Path, log, world, spec: SceneSpec, names: list[str], row: 
     with McapLog(path) as mcap:
         mcap.attachment("scene.xml", world.xml.encode(), "application/xml")
         write_carry(mcap, log, names, [m.T_world_base for m in spec.mounts], spec.pad.T_flange_tool())
-        mcap.rosout(log.t[-1] if log.t else 0.0, f"trial {row['status']}: {row['message']}")
+        mcap.rosout(log.t[-1] if len(log.t) else 0.0, f"trial {row['status']}: {row['message']}")
 
 
 #: A 1 cm lift of the document's cell: what :func:`warm_up` carries.
@@ -256,18 +209,16 @@ def trial(setup: TrialSetup, perturbation: Perturbation, seed: int, mcap: Path |
         return row
     world, team, runner = cw.world, cw.team, cw.runner
     names = [m.name for m in team.members]
-    rec = _Recorder(world, names, _planned_periods(setup, cw.phases), t0 + setup.time_limit_s,
-                    inner=runner.observe if mcap is not None else None)
-    runner.observe = rec
+    runner.deadline = t0 + setup.time_limit_s
     t_build = time.perf_counter()
     try:
         log = runner.run(cw.T_world_object0, cw.phases)
-        row.update(_score(setup, perturbation, rec, log, team.members[0].robot.model, world))
+        row.update(_score(setup, perturbation, runner.truth, log, team.members[0].robot.model, world))
         row["status"] = ("dropped" if row["dropped"] else "stopped" if row["stopped"] else "ok")
         row["message"] = row.pop("stopped")
         if mcap is not None:
             _write_mcap(mcap, log, world, cw.scene, names, row)
-    except TrialTimeout as exc:
+    except CarryTimeout as exc:
         row.update(status="timeout", message=f"{exc} ({setup.time_limit_s:.0f} s)")
     except Exception as exc:  # a trial reports every failure as a row; the run goes on
         row.update(status="error", message=f"{type(exc).__name__}: {exc}")

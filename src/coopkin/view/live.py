@@ -68,9 +68,10 @@ class LiveView:
             if now - last[0] >= 1.0 / self.fps:
                 last[0] = now
                 lg = runner.log
-                desired = make_transform(lg.R_object_d[-1], lg.p_object_d[-1]) if lg.p_object_d else None
-                forces = pad_forces(world.mj_model, world.mj_data, arms, lg.forces[-1]) if lg.forces else ()
-                viewer.show(runner.t, world.mj_data, phase=lg.phase[-1] if lg.phase else "",
+                desired = make_transform(lg.R_object_d[-1], lg.p_object_d[-1]) if len(lg.p_object_d) else None
+                forces = (pad_forces(world.mj_model, world.mj_data, arms, lg.forces[-1]) if len(lg.forces)
+                          else ())
+                viewer.show(runner.t, world.mj_data, phase=lg.phase[-1] if len(lg.phase) else "",
                             poses={"desired": desired, "measured": out.get("box")}, forces=forces)
             return out
 
