@@ -145,6 +145,16 @@ def track(seq: dict, particles: int) -> tuple[list, list[float], list[float]]:
     return poses, cpu, wall
 
 
+def warm_up(seq: dict) -> None:
+    """Compile the tracker's kernels (numba, cached on disk) on a few frames before anything is
+    timed, so the first sequence's recovery does not include the compilation."""
+    model = seq["scene"].model()
+    trk = ParticleTracker(model, VerifiedLocalizer(model), TrackerParams(seed=seq["seed"]))
+    trk.initialize(seq["T_init"], 0.0)
+    for f in seq["frames"][1:4]:
+        trk.update(f)
+
+
 def score(seq: dict, poses: list, ms: list[float], events: tuple[float, ...]) -> dict:
     """Errors against the truth, recovery after each event, times."""
     model = seq["scene"].model()
@@ -298,6 +308,8 @@ def main() -> None:
     for kind in a.kinds:
         for i in range(a.sequences):
             seq = render(kind, i, a.seconds, a.cache)
+            if not seqs:
+                warm_up(seq)
             sc = seq["scene"]
             info = {
                 "kind": kind,

@@ -32,8 +32,11 @@ def test_grid_icp_finds_the_true_pose_like_the_kd_tree_icp():
         T0 = transform_inverse(T_true @ make_transform(rot_z(0.03), [0.005, -0.004, 0.003]))
         grid = ClosestPointGrid.build(model.points, 0.012)
         m = model
-        fast = transform_inverse(icp_grid(scene, grid, m.points, m.normals, T0, 0.012, 30, 0.006, 1e-8))
+        fit = icp_grid(scene, grid, m.points, m.normals, T0, 0.012, 30, 0.006, 1e-8)
+        fast = transform_inverse(fit.T_object_camera)
         ref = transform_inverse(icp_point_to_plane(scene, m.points, m.normals, T0, (0.012,), 30, tukey=0.006))
+        assert 0.35e-3 < np.sqrt(fit.residual_ms) < 0.65e-3  # the 0.5 mm noise, the plate weighted out
+        assert np.linalg.eigvalsh(fit.hessian)[0] > 0  # three faces constrain all six directions
         for T in (fast, ref):
             assert 1e3 * np.linalg.norm(T[:3, 3] - T_true[:3, 3]) < 0.3
             assert rotation_error_deg(T_true[:3, :3], T[:3, :3], np.eye(3)[None]) < 0.2

@@ -13,6 +13,11 @@ def so3_exp(w: np.ndarray) -> np.ndarray:
     return Rotation.from_rotvec(w).as_matrix()
 
 
+def so3_log(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors (N, 3) of rotation matrices (N, 3, 3) (SciPy's ``Rotation``, batched)."""
+    return Rotation.from_matrix(R).as_rotvec()
+
+
 def mean_rotation(R: np.ndarray, weights: np.ndarray) -> np.ndarray:
     """Weighted rotation average: the dominant eigenvector of sum w q q^T (Markley et al. 2007),
     quaternions in the package's convention (:mod:`coopkin.spatial`)."""

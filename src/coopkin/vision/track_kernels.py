@@ -5,6 +5,7 @@ robust point-to-plane ICP on that grid, and the particles' depth likelihood."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -70,14 +71,27 @@ def _roi_kernel(depth, fx, fy, cx, cy, r0, r1, c0, c1, stride, c, radius):  # pr
     return out[:k]
 
 
+class IcpFit(NamedTuple):
+    """An ICP result: T_object_camera, the weighted Gauss-Newton matrix sum w a a^T of its last
+    iteration (6x6, for a step (rotation vector, translation) applied on the left as R, then + t),
+    the sum of the weights and the weighted mean squared residual [m^2]."""
+
+    T_object_camera: np.ndarray
+    hessian: np.ndarray
+    weight: float
+    residual_ms: float
+
+
 def icp_grid(source: np.ndarray, grid: ClosestPointGrid, points: np.ndarray, normals: np.ndarray,
-             T0: np.ndarray, distance: float, iterations: int, tukey: float, tol: float) -> np.ndarray:
-    """T (4x4) mapping ``source`` (camera frame) onto the model surface (``points``, ``normals``,
-    object frame), refined from ``T0``: point-to-plane Gauss-Newton on SE(3), pairs from ``grid``
-    kept within ``distance`` [m], each weighted by Tukey's biweight (``tukey`` [m]) of its residual;
-    it stops when a step is below ``tol``."""
-    return _icp_kernel(np.ascontiguousarray(source, dtype=np.float64), grid.index, grid.origin, grid.cell,
-                       points, normals, np.asarray(T0, dtype=np.float64), distance, iterations, tukey, tol)
+             T0: np.ndarray, distance: float, iterations: int, tukey: float, tol: float) -> IcpFit:
+    """The fit mapping ``source`` (camera frame) onto the model surface (``points``, ``normals``,
+    object frame), refined from ``T0`` (T_object_camera): point-to-plane Gauss-Newton on SE(3),
+    pairs from ``grid`` kept within ``distance`` [m], each weighted by Tukey's biweight (``tukey``
+    [m]) of its residual; it stops when a step is below ``tol``."""
+    T, H, sw, swr = _icp_kernel(np.ascontiguousarray(source, dtype=np.float64), grid.index, grid.origin,
+                                grid.cell, points, normals, np.asarray(T0, dtype=np.float64), distance,
+                                iterations, tukey, tol)
+    return IcpFit(T, H, float(sw), float(swr / sw) if sw > 0 else float("nan"))
 
 
 @njit(cache=True)
@@ -124,10 +138,15 @@ def _icp_kernel(src, grid, lo, cell, mp, mn, T0, dist, iterations, c, tol):  # p
     T = T0.copy()
     nx, ny, nz = grid.shape
     d2max = dist * dist
+    H = np.zeros((6, 6))
+    sw = 0.0
+    swr = 0.0
     for _ in range(iterations):
         H = np.zeros((6, 6))
         g = np.zeros(6)
         used = 0
+        sw = 0.0
+        swr = 0.0
         a = np.empty(6)
         p = np.empty(3)
         for i in range(src.shape[0]):
@@ -158,13 +177,15 @@ def _icp_kernel(src, grid, lo, cell, mp, mn, T0, dist, iterations, c, tol):  # p
                 for s in range(6):
                     H[r, s] += w * a[r] * a[s]
             used += 1
+            sw += w
+            swr += w * b * b
         if used < 6:
             break
         x = _solve_spd(H, g)
         T = _exp_se3(x) @ T
         if np.sqrt((x**2).sum()) < tol:
             break
-    return T
+    return T, H, sw, swr
 
 
 def depth_log_likelihood(depth: np.ndarray, K: Intrinsics, R: np.ndarray, p: np.ndarray, pts: np.ndarray,

@@ -29,7 +29,7 @@ from .cloud import frame_cloud, to_o3d
 from .hypotheses import support_plane
 from .localize import Localizer
 from .model import ObjectModel, rotation_error_deg
-from .se3 import mean_rotation, rotation_angles, so3_exp
+from .se3 import mean_rotation, so3_exp, so3_log
 from .track_kernels import ClosestPointGrid, depth_log_likelihood, icp_grid, roi_points
 from .verified import VerifiedLocalizer
 from .verify import ModelRenderer, verify
@@ -45,8 +45,13 @@ TEMPERATURE_POINTS = 30.0
 
 @dataclass(frozen=True)
 class TrackerParams:
-    """Particles, motion noise per frame ([m], [rad]), likelihood widths [m], visible points used,
-    the ICP measurement's noise ([m], [rad]) and the fraction of particles drawn around it,
+    """Particles, motion noise per frame ([m], [rad]), likelihood widths [m] (depth and occlusion
+    margin, both widened where ``sigma_depth_per_m2`` z^2 exceeds ``sigma_depth``), visible points used,
+    the ICP measurement (its information: the ICP's Gauss-Newton matrix scaled to ``icp_points``
+    independent points with the fit's residual, at least ``icp_noise_floor`` [m], plus the widest
+    noise ``icp_sigma_position`` / ``icp_sigma_rotation`` ([m], [rad]) in every direction; a
+    particle beyond ``icp_gate`` standard deviations gets the gate's weight, so a wrong fit cannot
+    outvote the depth image) and the fraction of particles drawn around it,
     loss threshold (fraction of matching points) and frames before declaring loss; every
     ``verify_every`` frames (every frame for the first ``probation_frames`` after a start or a
     re-localization) the estimate is verified against the whole depth image
@@ -56,7 +61,9 @@ class TrackerParams:
     wrong pose: a flip, an offset, a look-alike), the same pose confirms it and lowers the
     rejection threshold to ``confirm_margin`` below the confirmed score (something touching the
     object, such as the gripper's pads, that the verification cannot explain), none declares it
-    lost. The ICP is robust, on at most ``refine_points`` measured points. A score in between and
+    lost. The ICP is robust (a pass within ``refine_coarse``, then within ``refine_distance`` [m]),
+    on at most ``refine_points`` measured points, none of them within ``plane_margin`` +
+    ``plane_margin_per_m2`` z^2 [m] of the support plane (z: the point's depth [m]). A score in between and
     ``confident_score`` runs a global localization every ``recheck_every`` checks: a distinct pose
     found "ok" with a higher score replaces the estimate (a look-alike that fits almost as well)."""
 
@@ -64,12 +71,16 @@ class TrackerParams:
     sigma_position: float = 0.001
     sigma_rotation: float = 0.004
     sigma_depth: float = 0.006
+    sigma_depth_per_m2: float = 0.0025
     occlusion_margin: float = 0.015
     model_points: int = 120
     velocity_gain: float = 0.3
     icp_sigma_position: float = 0.0015
     icp_sigma_rotation: float = 0.01
     icp_inject: float = 0.05
+    icp_points: float = 30.0
+    icp_noise_floor: float = 0.001
+    icp_gate: float = 4.0
     silhouette: bool = True
     weak_ratio: float = 0.15
     search_range: float = 0.008
@@ -77,6 +88,9 @@ class TrackerParams:
     refine: bool = True
     refine_iterations: int = 8
     refine_distance: float = 0.012
+    refine_coarse: float = 0.025
+    plane_margin: float = 0.003
+    plane_margin_per_m2: float = 0.0025
     roi_stride: int = 2
     refine_points: int = 2000
     refine_tolerance: float = 2e-5
@@ -108,6 +122,15 @@ class TrackResult(NamedTuple):
     score: float = float("nan")
 
 
+class LocalFix(NamedTuple):
+    """A pose re-acquired near the last one seen (the fields the tracker reads of a localization)."""
+
+    status: str
+    T_camera_object: np.ndarray
+    score: float
+    plane: np.ndarray | None
+
+
 class ParticleTracker:
     """Tracks one :class:`ObjectModel`; call :meth:`update` once per frame. With
     ``use_camera_pose`` False the frames' T_world_camera is not trusted to say which way is up."""
@@ -118,7 +141,8 @@ class ParticleTracker:
         self.localizer = localizer
         self.params = params or TrackerParams()
         self.rng = np.random.default_rng(self.params.seed)
-        self._grid = ClosestPointGrid.build(model.points, self.params.refine_distance)
+        self._grid = ClosestPointGrid.build(model.points, max(self.params.refine_distance,
+                                                               self.params.refine_coarse))
         self.R: np.ndarray | None = None
         self.p: np.ndarray | None = None
         self.velocity = np.zeros(3)
@@ -126,6 +150,7 @@ class ParticleTracker:
         self.estimate: np.ndarray | None = None
         self._last_t: float | None = None
         self._last_seen: tuple[np.ndarray, float | None] | None = None
+        self._last_pose: np.ndarray | None = None
         self._bad = 0
         self.renderer = ModelRenderer(model)
         self.use_camera_pose = use_camera_pose
@@ -162,6 +187,7 @@ class ParticleTracker:
         """Drop the state (used to test recovery); the last pose seen is kept as a search window."""
         if self.estimate is not None:
             self._last_seen = (self.estimate[:3, 3].copy(), self._last_t)
+            self._last_pose = self.estimate.copy()
         self.estimate = None
         self.R = self.p = None
 
@@ -187,26 +213,69 @@ class ParticleTracker:
     def _log_likelihood(self, frame: DepthFrame, pts_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per-particle log-likelihood (tempered) and match fraction."""
         pr = self.params
+        # Depth noise grows with depth squared (structured light, stereo): widths scale with it.
+        z = float(np.mean(self.p[:, 2]))
+        scale = max(1.0, pr.sigma_depth_per_m2 * z * z / pr.sigma_depth)
         ll, match = depth_log_likelihood(frame.depth, frame.intrinsics, self.R, self.p, pts_obj,
-                                         pr.sigma_depth, pr.occlusion_margin, LL_MISS, LL_HIDDEN)
+                                         scale * pr.sigma_depth, scale * pr.occlusion_margin, LL_MISS,
+                                         LL_HIDDEN)
         return ll / (max(pts_obj.shape[0], 1) / TEMPERATURE_POINTS), match
 
-    def _refine(self, frame: DepthFrame, T: np.ndarray) -> np.ndarray:
+    def _refine(self, frame: DepthFrame, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Robust point-to-plane ICP of the measured points near the object (at most
-        ``refine_points`` of them) onto the model, from T."""
+        ``refine_points`` of them) onto the model, from T: the fitted T_camera_object and its
+        information (see :class:`TrackerParams`)."""
         pr = self.params
+        widest = np.diag(np.r_[np.full(3, pr.icp_sigma_rotation**-2), np.full(3, pr.icp_sigma_position**-2)])
         if T[2, 3] <= 0:
-            return T
+            return T, widest
         pts = roi_points(frame.depth, frame.intrinsics, T[:3, 3], self.model.radius + 0.02, pr.roi_stride)
+        if self.plane is not None and pts.shape[0]:
+            # The support plane's own points (within its noise, which grows with depth squared)
+            # would be matched to the faces standing on it and pull the fit along them.
+            margin = pr.plane_margin + pr.plane_margin_per_m2 * pts[:, 2] ** 2
+            pts = pts[pts @ self.plane[:3] + self.plane[3] > margin]
         if pts.shape[0] < 30:
-            return T
+            return T, widest
         if pts.shape[0] > pr.refine_points:
             pts = pts[self.rng.choice(pts.shape[0], pr.refine_points, replace=False)]
         m = self.model
-        T_object_camera = icp_grid(pts, self._grid, m.points, m.normals, transform_inverse(T),
-                                   pr.refine_distance, pr.refine_iterations, pr.refine_distance / 2,
-                                   pr.refine_tolerance)
-        return transform_inverse(T_object_camera)
+        T_oc = transform_inverse(T)
+        if pr.refine_coarse > pr.refine_distance:
+            T_oc = icp_grid(pts, self._grid, m.points, m.normals, T_oc, pr.refine_coarse,
+                            pr.refine_iterations, pr.refine_coarse / 2, pr.refine_tolerance).T_object_camera
+        fit = icp_grid(pts, self._grid, m.points, m.normals, T_oc, pr.refine_distance,
+                       pr.refine_iterations, pr.refine_distance / 2, pr.refine_tolerance)
+        if not fit.weight > 0:
+            return T, widest
+        noise2 = max(fit.residual_ms, pr.icp_noise_floor**2)
+        info = widest + fit.hessian * (pr.icp_points / fit.weight) / noise2
+        return transform_inverse(fit.T_object_camera), info
+
+    def _icp_measurement(self, T_meas: np.ndarray, info: np.ndarray) -> np.ndarray:
+        """Draw ``icp_inject`` of the particles from the ICP measurement T_meas (T_camera_object,
+        one exactly at it) and return every particle's gated Gaussian log-likelihood under it;
+        ``info`` is the measurement's information for a step (rotation vector, translation) applied
+        on the left of T_object_camera."""
+        pr = self.params
+        n = pr.particles
+        R_m, p_m = T_meas[:3, :3], T_meas[:3, 3]
+        k = max(1, round(pr.icp_inject * n))
+        idx = self.rng.choice(n, size=k, replace=False)
+        L = np.linalg.cholesky(np.linalg.inv(info))
+        d = np.vstack([np.zeros((1, 6)), self.rng.normal(size=(k - 1, 6)) @ L.T])
+        # T_object_camera of a drawn particle = [exp(d_rot), d_t] T_object_camera(meas); inverted.
+        R_step = so3_exp(d[:, :3])
+        R_oc = R_step @ R_m.T
+        self.R[idx] = np.swapaxes(R_oc, 1, 2)
+        t_oc = -(R_step @ (R_m.T @ p_m)) + d[:, 3:]
+        self.p[idx] = -np.einsum("kji,kj->ki", R_oc, t_oc)
+        # Each particle's step from the measurement: D = T_object_camera(particle) T_camera_object(meas).
+        D_R = np.swapaxes(self.R, 1, 2) @ R_m
+        D_t = np.einsum("kji,kj->ki", self.R, p_m - self.p)
+        delta = np.hstack([so3_log(D_R), D_t])
+        m2 = np.einsum("ki,ij,kj->k", delta, info, delta)
+        return np.logaddexp(-0.5 * m2, -0.5 * pr.icp_gate**2)
 
     def _silhouette_search(self, frame: DepthFrame, T: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """Along the translation the visible surfaces do not constrain (e.g. sliding along a face
@@ -248,7 +317,7 @@ class ParticleTracker:
             self._declare_lost()
             return TrackResult("lost", None, 0.0, time.perf_counter() - t0)
         if self.lost:
-            loc = self._relocalize(frame)
+            loc = self._local_fix(frame) or self._relocalize(frame)
             if loc.status != "ok":
                 return TrackResult("lost", None, 0.0, time.perf_counter() - t0, loc.score)
             self.initialize(loc.T_camera_object, frame.t, getattr(loc, "plane", None))
@@ -268,17 +337,10 @@ class ParticleTracker:
             T_prior = np.eye(4)
             T_prior[:3, :3] = rotvec_to_matrix(self.rate * dt) @ self.estimate[:3, :3]
             T_prior[:3, 3] = self.estimate[:3, 3] + self.velocity * dt
-            T_meas = self._refine(frame, T_prior)
+            T_meas, info = self._refine(frame, T_prior)
             if pr.silhouette:
                 T_meas = self._silhouette_search(frame, T_meas, pts)
-            k = max(1, round(pr.icp_inject * n))
-            idx = self.rng.choice(n, size=k, replace=False)
-            noise = np.vstack([np.zeros((1, 6)), self.rng.normal(size=(k - 1, 6))])
-            self.p[idx] = T_meas[:3, 3] + noise[:, :3] * pr.icp_sigma_position
-            self.R[idx] = so3_exp(noise[:, 3:] * pr.icp_sigma_rotation) @ T_meas[:3, :3]
-            dp = np.linalg.norm(self.p - T_meas[:3, 3], axis=1) / pr.icp_sigma_position
-            dr = rotation_angles(np.swapaxes(self.R, 1, 2) @ T_meas[:3, :3])
-            ll_icp = -0.5 * (dp**2 + (dr / pr.icp_sigma_rotation) ** 2)
+            ll_icp = self._icp_measurement(T_meas, info)
         ll, match = self._log_likelihood(frame, pts)
         ll = ll + ll_icp
         w = np.exp(ll - ll.max())
@@ -337,9 +399,7 @@ class ParticleTracker:
     def _check(self, frame: DepthFrame):
         """Verify the estimate against the whole depth image (support plane found once); in doubt,
         return a better global localization if there is one."""
-        if self.plane is None:
-            pcd = to_o3d(backproject(frame.depth, frame.intrinsics, stride=4)).voxel_down_sample(0.01)
-            self.plane = support_plane(pcd, 0.015, self._up(frame))[0]
+        self._find_plane(frame)
         v = verify(self.renderer, frame.depth, frame.intrinsics, self.estimate, self.plane,
                    self.params.verify_rays)
         self.score = v.score
@@ -355,6 +415,23 @@ class ParticleTracker:
         if loc.status == "ok" and loc.score > v.score and self._distinct(loc.T_camera_object, self.estimate):
             return loc
         return None
+
+    def _find_plane(self, frame: DepthFrame) -> None:
+        """Find the support plane in ``frame`` unless it is known."""
+        if self.plane is None:
+            pcd = to_o3d(backproject(frame.depth, frame.intrinsics, stride=4)).voxel_down_sample(0.01)
+            self.plane = support_plane(pcd, 0.015, self._up(frame))[0]
+
+    def _local_fix(self, frame: DepthFrame) -> LocalFix | None:
+        """The cheap hypothesis tried before a global localization once the object is lost: the
+        last pose seen, refined by ICP on this frame, if the whole depth image verifies it (score
+        at least ``verify_score``)."""
+        if self._last_pose is None:
+            return None
+        self._find_plane(frame)
+        T, _ = self._refine(frame, self._last_pose)
+        v = verify(self.renderer, frame.depth, frame.intrinsics, T, self.plane, self.params.verify_rays)
+        return LocalFix("ok", T, v.score, self.plane) if v.score >= self.params.verify_score else None
 
     def _relocalize(self, frame: DepthFrame):
         """Global localization, first inside a window around where the object was last seen (it can
