@@ -64,10 +64,11 @@ def test_rendered_depth_agrees_with_ray_casting_on_the_object(scene):
     assert np.median(np.abs(depth[box] - ref[box])) < 1e-5
     assert (ids[box] == ref_ids[box]).mean() > 0.995
     assert (ids == ref_ids).mean() > 0.99  # every geom, silhouettes included
-    assert (np.isfinite(depth) == np.isfinite(ref)).mean() > 0.999
+    assert (np.isfinite(depth) == np.isfinite(ref)).mean() > 0.995  # capsules drawn as facets
     arms = np.isin(ref_ids, [i for i in range(mj.ngeom) if mj.geom(i).name.startswith("arm")])
     assert arms.sum() > 1000 and np.isfinite(depth[arms]).mean() > 0.99  # the arms occlude as for rays
-    assert np.nanmedian(np.abs(depth[arms] - ref[arms])) < 1e-3  # drawn as facets: within a millimetre
+    # drawn as 16 facets around: a 6 cm radius is off by at most 1.2 mm between its facets' edges
+    assert np.nanmedian(np.abs(depth[arms] - ref[arms])) < 1.5e-3
 
 
 def test_incidence_angles_from_the_depth_image_agree_with_the_surface_normals(scene):

@@ -5,9 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
+from scipy.special import ndtri
 
 HALF_PI = np.pi / 2
+#: The 65,536 quantiles (k + 1/2) / 65536 of the standard normal: a uniform 16-bit draw looked up here
+#: is a standard normal draw (|N| <= 4.3), at a tenth of the cost of sampling one with NumPy.
+NORMAL_QUANTILES = ndtri((np.arange(65536) + 0.5) / 65536).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -43,21 +47,23 @@ class KinectNoise:
             out = depth.astype(np.float32).copy()
             out[~np.isfinite(out) | (out < z_min) | (out > z_max)] = np.nan
             return out
-        noise = rng.standard_normal(size=(3, *depth.shape), dtype=np.float32)
+        draws = rng.integers(0, 65536, size=(3, *depth.shape), dtype=np.uint16)
         return _apply_kernel(np.ascontiguousarray(depth, dtype=np.float32),
-                             np.ascontiguousarray(theta, dtype=np.float32), noise, self.a, self.b, self.z0,
+                             np.ascontiguousarray(theta, dtype=np.float32), draws, NORMAL_QUANTILES,
+                             self.a, self.b, self.z0,
                              self.c, self.lateral_px, self.lateral_angle, self.inv_depth_step,
                              np.radians(self.max_incidence_deg), z_min, z_max)
 
 
-@njit(cache=True)
-def _apply_kernel(depth, theta, noise, a, b, z0, c, lat_px, lat_ang, step, max_inc, z_min,
+@njit(cache=True, parallel=True)
+def _apply_kernel(depth, theta, draws, normal, a, b, z0, c, lat_px, lat_ang, step, max_inc, z_min,
                   z_max):  # pragma: no cover - compiled
-    """Per pixel: lateral resampling, axial noise, 1/z quantization, dropouts (see KinectNoise)."""
+    """Per pixel: lateral resampling, axial noise, 1/z quantization, dropouts (see KinectNoise);
+    ``normal[draws]`` are the standard normal draws; rows in parallel (each pixel its own draws)."""
     h, w = depth.shape
     out = np.empty((h, w), dtype=np.float32)
     cap = np.radians(89.0)
-    for i in range(h):
+    for i in prange(h):
         for j in range(w):
             z = depth[i, j]
             if not np.isfinite(z):
@@ -65,15 +71,15 @@ def _apply_kernel(depth, theta, noise, a, b, z0, c, lat_px, lat_ang, step, max_i
                 continue
             th = min(theta[i, j], cap)
             sig_l = lat_px + lat_ang * th / (HALF_PI - th)
-            ii = min(max(i + int(np.rint(noise[0, i, j] * sig_l)), 0), h - 1)
-            jj = min(max(j + int(np.rint(noise[1, i, j] * sig_l)), 0), w - 1)
+            ii = min(max(i + int(np.rint(normal[draws[0, i, j]] * sig_l)), 0), h - 1)
+            jj = min(max(j + int(np.rint(normal[draws[1, i, j]] * sig_l)), 0), w - 1)
             z = depth[ii, jj]
             th = min(theta[ii, jj], cap)
             if not np.isfinite(z) or th > max_inc:
                 out[i, j] = np.nan
                 continue
             sig_z = a + b * (z - z0) ** 2 + c / np.sqrt(z) * th * th / (HALF_PI - th) ** 2
-            z = z + noise[2, i, j] * sig_z
+            z = z + normal[draws[2, i, j]] * sig_z
             if z <= 0:
                 out[i, j] = np.nan
                 continue

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from ..errors import CoopkinError
 from .camera import Intrinsics
@@ -17,6 +17,10 @@ from .camera import Intrinsics
 EGL_PACKAGES = "libegl1 libegl-mesa0 libgl1-mesa-dri"
 #: The OpenGL near plane [m]: well inside any depth camera's minimum range.
 NEAR = 0.05
+#: Facets of the drawn capsules, cylinders, spheres and ellipsoids (slices around, stacks along):
+#: within 1.2 mm of a 6 cm radius (boxes and meshes are exact), at two thirds of the cost of
+#: MuJoCo's default 28 x 16 on llvmpipe.
+SLICES, STACKS = 16, 8
 
 
 class RendererUnavailable(CoopkinError):
@@ -45,14 +49,14 @@ class DepthRenderer:
         self.model, self.K = mj_model, K
         self.near, self.far = NEAR, float(far if far is not None else 2.0 * K.z_max)
         self._gl = _gl_context(K.width, K.height)
-        vis = mj_model.vis
-        saved = (vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples)
-        vis.global_.offwidth, vis.global_.offheight = max(saved[0], K.width), max(saved[1], K.height)
-        vis.quality.offsamples = 0
+        g, q = mj_model.vis.global_, mj_model.vis.quality  # the context's own settings; restored after
+        saved = (g.offwidth, g.offheight, q.offsamples, q.numslices, q.numstacks)
+        g.offwidth, g.offheight = max(saved[0], K.width), max(saved[1], K.height)
+        q.offsamples, q.numslices, q.numstacks = 0, SLICES, STACKS
         try:
             self._con = mujoco.MjrContext(mj_model, mujoco.mjtFontScale.mjFONTSCALE_100)
         finally:
-            vis.global_.offwidth, vis.global_.offheight, vis.quality.offsamples = saved
+            g.offwidth, g.offheight, q.offsamples, q.numslices, q.numstacks = saved
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
         self._con.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # reversed z: 1 at near, 0 at far
         self._scene = mujoco.MjvScene(mj_model, maxgeom=max(100, 2 * mj_model.ngeom))
@@ -104,10 +108,7 @@ class DepthRenderer:
         for g in scn.geoms[:scn.ngeom]:
             if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
                 lut[g.segid + 1] = g.objid
-        rgb = self._rgb.astype(np.int32)
-        seg = np.flipud(rgb[..., 0] | (rgb[..., 1] << 8) | (rgb[..., 2] << 16))
-        ids = lut[np.minimum(seg, scn.ngeom)]
-        return _depth_from_buffer(self._buffer, self.near, self.far), ids
+        return _depth_from_buffer(self._buffer, self.near, self.far), _ids_from_colours(self._rgb, lut)
 
     def close(self) -> None:
         """Free the OpenGL resources (also freed when the renderer is collected)."""
@@ -115,15 +116,28 @@ class DepthRenderer:
         self._gl.free()
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _depth_from_buffer(buffer, near, far):  # pragma: no cover - compiled
     """Metric depth from a reversed-z depth buffer (bottom row first): b = n (f - z) / (z (f - n))."""
     h, w = buffer.shape
     out = np.empty((h, w), np.float32)
-    for i in range(h):
+    for i in prange(h):
         for j in range(w):
             b = np.float64(buffer[h - 1 - i, j])
             out[i, j] = far * near / (b * (far - near) + near) if b > 0.0 else np.nan
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _ids_from_colours(rgb, lut):  # pragma: no cover - compiled
+    """Geom ids from segmentation colours (bottom row first; colour k: ``lut[k]``, k > ngeom: none)."""
+    h, w = rgb.shape[:2]
+    out = np.empty((h, w), np.int32)
+    for i in prange(h):
+        for j in range(w):
+            k = np.int64(rgb[h - 1 - i, j, 0]) | np.int64(rgb[h - 1 - i, j, 1]) << 8 | np.int64(
+                rgb[h - 1 - i, j, 2]) << 16
+            out[i, j] = lut[k] if k < lut.shape[0] else -1
     return out
 
 
@@ -135,11 +149,11 @@ def incidence_angles(depth: np.ndarray, K: Intrinsics) -> np.ndarray:
     return _incidence(np.ascontiguousarray(depth, dtype=np.float32), K.fx, K.fy, K.cx, K.cy)
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def _incidence(depth, fx, fy, cx, cy):  # pragma: no cover - compiled
     h, w = depth.shape
     out = np.full((h, w), np.nan, np.float32)
-    for i in range(h):
+    for i in prange(h):
         y = (i - cy) / fy
         for j in range(w):
             z = np.float64(depth[i, j])
