@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from coopkin.vision.localize import Localizer
-from coopkin.vision.scenes import judge, render, sample_scene
+from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, judge, render, sample_scene
 from coopkin.vision.verified import VerifiedLocalizer, VerifiedParams, decide
 
 CALIBRATION_SEED0 = 10_000
@@ -36,7 +36,7 @@ def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
     model = scene.model()
     rec = {"seed": seed, "kind": scene.kind, "distance_m": scene.distance,
            "elevation_deg": scene.elevation_deg, "occlusion": scene.occlusion, "twin": scene.twin,
-           "distractors": len(scene.distractors)}
+           "distractors": len(scene.distractors), "indistinct": len(scene.indistinct)}
     if legacy:
         res = Localizer(model).localize(frame)
         rec.update(judge(scene, res.status, res.T_camera_object, model.symmetries), time_s=res.time_s,
@@ -44,10 +44,11 @@ def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
         return rec
     res = VerifiedLocalizer(model).localize(frame, use_pose=use_pose)
     best = judge(scene, "ok", res.best.T_camera_object if res.best else None, model.symmetries)
+    close = best["position_error_mm"] <= RIGHT_MM and best["rotation_error_deg"] <= RIGHT_DEG
     rec.update(judge(scene, res.status, res.T_camera_object, model.symmetries), time_s=res.time_s,
                score=res.score, coverage=res.coverage, rival=res.rival_score, rival_z=res.rival_z,
-               rival_same=res.rival_same,
-               best_close=bool(best["right"]) and not scene.twin)
+               rival_same=res.rival_same, rival_rate_z=res.rival_rate_z, best_close=bool(close),
+               explained=res.best.explained if res.best else 0.0)
     return rec
 
 
@@ -64,25 +65,29 @@ def summary(recs: list[dict]) -> dict:
                         for k in sorted({r["kind"] for r in recs})}}
 
 
-def calibrate(recs: list[dict]) -> dict:
-    """Thresholds with the fewest false ok on the calibration trials, then the most right answers
-    (ties towards the stricter setting); the rule is :func:`decide`'s, evaluated on all trials at once."""
-    col = {k: np.array([r[k] for r in recs], dtype=float) for k in ("score", "coverage", "rival", "rival_z")}
+def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
+    """Thresholds with the most right answers on the calibration trials among those whose false ok
+    stay within ``budget`` (the issue's 0.5 %), then the fewest false ok (ties towards the stricter
+    setting); the rule is :func:`decide`'s, evaluated on all trials at once."""
+    col = {k: np.array([r[k] for r in recs], dtype=float)
+           for k in ("score", "coverage", "rival", "rival_z", "rival_rate_z")}
     same = np.array([r["rival_same"] for r in recs])
-    twin = np.array([r["twin"] for r in recs])
+    amb_truth = np.array([r["expected"] == "ambiguous" for r in recs])
     close_ok = np.array([r["best_close"] for r in recs])
+    allowed = int(np.floor(budget * len(recs) + 1e-9))
     best = None
     grid = itertools.product(np.arange(0.85, 0.996, 0.005), np.arange(0.0, 0.101, 0.01), (0.2, 0.3, 0.4, 0.5),
-                             (0.8, 0.85, 0.9, 1.01))
+                             (0.85, 0.9, 1.01))
     for ok_score, margin, cov, floor in grid:
         found = (col["score"] >= ok_score) & (col["coverage"] >= cov)
         close = (col["rival"] >= col["score"] - margin) | (col["rival"] >= floor)
         for z, z_else in itertools.product(Z_GRID, Z_GRID):
-            amb = found & close & (col["rival_z"] < np.where(same, z, z_else))
+            evidence = np.where(same, col["rival_z"], col["rival_rate_z"])
+            amb = found & close & (evidence < np.where(same, z, z_else))
             ok = found & ~amb
-            right = int(np.sum(np.where(twin, amb, ok & close_ok)))
-            false_ok = int(np.sum(ok & (twin | ~close_ok)))
-            key = (-false_ok, right, margin, ok_score, -floor, z, z_else)
+            right = int(np.sum(np.where(amb_truth, amb, ok & close_ok)))
+            false_ok = int(np.sum(ok & (amb_truth | ~close_ok)))
+            key = (false_ok <= allowed, right, -false_ok, margin, ok_score, -floor, z, z_else)
             if best is None or key > best[0]:
                 best = (key, {"ok_score": round(float(ok_score), 3),
                               "ambiguity_margin": round(float(margin), 3), "min_coverage": cov,
@@ -107,6 +112,7 @@ def variation_table(recs: list[dict]) -> str:
     groups += [(k, lambda r, k=k: r["kind"] == k) for k in sorted({r["kind"] for r in recs})]
     groups += [("identical twin in view", lambda r: r["twin"]),
                ("look-alike boxes", lambda r: r["distractors"] > int(r["twin"])),
+               ("look-alike the camera cannot tell (right: ambiguous)", lambda r: r.get("indistinct", 0) > 0),
                ("arm links near the object", lambda r: len(scenes[r["seed"]].links) > 0),
                ("clutter", lambda r: len(scenes[r["seed"]].clutter) > 0),
                ("no distractor, link or clutter", lambda r: not (r["distractors"] or scenes[r["seed"]].links
@@ -130,11 +136,11 @@ def figure(recs: list[dict], path: Path, p: VerifiedParams | None = None) -> Non
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     good = [r for r in recs if r.get("best_close")]
-    bad = [r for r in recs if not r.get("best_close") and not r["twin"]]
-    twins = [r for r in recs if r["twin"]]
+    bad = [r for r in recs if not r.get("best_close") and r["expected"] == "ok"]
+    twins = [r for r in recs if r["expected"] == "ambiguous"]
     for grp, lab, c in ((good, "best hypothesis right", "tab:green"),
                         (bad, "best hypothesis wrong", "tab:red"),
-                        (twins, "identical twin in view", "tab:blue")):
+                        (twins, "twin or indistinguishable look-alike", "tab:blue")):
         ax[0].scatter([r["score"] for r in grp], [r["score"] - r["rival"] for r in grp], s=10, c=c, label=lab)
     p = p or VerifiedParams()
     ax[0].axvline(p.ok_score, color="k", lw=0.8)
@@ -165,10 +171,11 @@ def rescore(a: argparse.Namespace) -> None:
     p = replace(VerifiedParams(), **{k: cal[k] for k in keys if k in cal})
     for r in recs:
         r["status"] = decide(r["score"], r["coverage"], r["rival"], p, r.get("rival_z", 0.0),
-                             r.get("rival_same", False))
+                             r.get("rival_same", False), r.get("rival_rate_z", 0.0))
         ok = r["status"] == "ok"
-        r["right"] = (r["status"] == "ambiguous") if r["twin"] else (ok and r["best_close"])
-        r["false_ok"] = ok and not (r["best_close"] and not r["twin"])
+        amb = r["expected"] == "ambiguous"
+        r["right"] = (r["status"] == "ambiguous") if amb else (ok and r["best_close"])
+        r["false_ok"] = ok and not (r["best_close"] and not amb)
     out = {"files": [str(f) for f in a.rescore], "thresholds": cal, **summary(recs), "records": recs}
     a.out.write_text(json.dumps(out, indent=1))
     if a.figure:

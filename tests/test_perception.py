@@ -171,3 +171,47 @@ def test_a_model_inside_a_longer_box_is_contradicted_by_its_own_bulge():
     assert true.bulge == 0 or true.bulge < 0.02 * true.agree
     assert inside.bulge > 0.1 * inside.agree and inside.score < true.score - 0.1
     assert paired_z(true, inside) > 10.0
+
+
+def test_a_lookalike_whose_differing_side_is_out_of_view_is_labelled_ambiguous():
+    """The ground-truth label (scoring only): seed 68's second look-alike, 33 mm longer, is cut by
+    the image border where it differs, so the right answer is ``ambiguous``; seed 8's look-alike,
+    30 mm shorter and in full view, is not."""
+    from coopkin.vision.indistinct import placements
+
+    scene = sample_scene(68)
+    assert scene.indistinct == (1,) and not scene.twin and scene.expected == "ambiguous"
+    ok = sample_scene(8)
+    assert ok.indistinct == () and ok.expected == "ok"
+    # A box model in a box 33 mm longer along one axis: anchored at either end of that axis.
+    d = scene.distractors[1]
+    T = placements(scene.model(), d.half_extent)
+    k = int(np.argmax(np.abs(2 * d.half_extent - 2 * scene.obj.half_extent)))
+    assert len(T) == 2
+    np.testing.assert_allclose(sorted(t[k, 3] for t in T), [-0.0163, 0.0163], atol=2e-4)
+
+
+def test_a_model_fitted_inside_a_bigger_box_leaves_part_of_its_segment_unexplained():
+    """Seed 8's box (0.26 x 0.16 x 0.24 m): the true model explains its whole segment; a model
+    30 mm shorter along the box's longest axis, at the same pose, leaves the rest unexplained."""
+    from dataclasses import replace
+
+    from coopkin.vision.camera import backproject
+    from coopkin.vision.verify import segment_explained
+
+    scene = sample_scene(8)
+    frame = render(scene)
+    model = scene.model()
+    K, T = frame.intrinsics, scene.T_camera_object
+    n = scene.T_world_camera[:3, :3].T @ [0.0, 0.0, 1.0]
+    plane = np.append(n, scene.T_world_camera[2, 3])
+    pts = backproject(frame.depth, K, stride=2)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    local = (pts - T[:3, 3]) @ T[:3, :3]
+    on_box = np.all(np.abs(local) <= scene.obj.half_extent + 0.01, axis=1)
+    seg = pts[on_box & (pts @ plane[:3] + plane[3] > 0.01)]
+    assert segment_explained(ModelRenderer(model), seg, K, T, plane) > 0.98
+    V = model.vertices.copy()
+    V[:, 0] *= (0.26 - 0.03) / 0.26
+    short = ModelRenderer(replace(model, vertices=V))
+    assert segment_explained(short, seg, K, T, plane) < 0.95

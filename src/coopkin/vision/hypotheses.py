@@ -30,15 +30,29 @@ def support_plane(pcd: o3d.geometry.PointCloud, distance: float, up: np.ndarray 
         if len(cur.points) < 50:
             break
         model, inl = cur.segment_plane(distance, 3, 300)
-        model = np.asarray(model, dtype=float)
-        model /= np.linalg.norm(model[:3])
-        if model[3] < 0:
-            model = -model
+        model, inl = _refit(np.asarray(cur.points), np.asarray(model, dtype=float), distance)
         if up is None or abs(model[:3] @ up) >= np.cos(np.radians(max_tilt_deg)):
             return model, rest[np.asarray(inl)]
         rest = np.delete(rest, inl)
         cur = cur.select_by_index(inl, invert=True)
     return None, np.zeros(0, dtype=int)
+
+
+def _refit(points: np.ndarray, model: np.ndarray, distance: float, rounds: int = 3) -> tuple[np.ndarray,
+                                                                                         np.ndarray]:
+    """A RANSAC plane refined by least squares on its inliers (``rounds`` times, inliers within
+    ``distance`` [m] again each time): the plane and inliers no longer depend on which random
+    samples RANSAC drew. Normal towards the camera (the origin)."""
+    for _ in range(rounds):
+        n = model[:3] / np.linalg.norm(model[:3])
+        inl = np.flatnonzero(np.abs(points @ n + model[3] / np.linalg.norm(model[:3])) <= distance)
+        c = points[inl].mean(axis=0)
+        n = np.linalg.svd(points[inl] - c, full_matrices=False)[2][2]
+        model = np.append(n, -n @ c)
+    if model[3] < 0:
+        model = -model
+    inl = np.flatnonzero(np.abs(points @ model[:3] + model[3]) <= distance)
+    return model, inl
 
 
 def footprint(points: np.ndarray, plane: np.ndarray, noise: float = 0.0) -> tuple[np.ndarray, np.ndarray,

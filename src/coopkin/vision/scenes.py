@@ -2,7 +2,8 @@
 resting on a table, look-alike boxes (one dimension at least 20 mm off) or an identical twin, arm
 links close to the object, clutter, pads and forearms between the camera and the object (up to half
 of it hidden), a Kinect-like camera 0.8-2.5 m away at 15-70 deg elevation. Each scene knows the
-right answer: the object's pose, or ``ambiguous`` when a twin is in view."""
+right answer: the object's pose, or ``ambiguous`` when a twin is in view or a look-alike's
+differing side is hidden (:mod:`coopkin.vision.indistinct`; ground truth, for scoring only)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 
 from ..spatial import make_transform, matrix_to_quaternion, rot_x, rot_y, rot_z, transform_inverse
 from .camera import DepthFrame, Intrinsics, look_at
+from .indistinct import TRUTH_INTRINSICS, indistinguishable
 from .kinect import KinectNoise
 from .model import T_BLOCK_BOXES, ObjectModel, box_model, l_block_model, rotation_error_deg, t_block_model
 from .sim_camera import SimDepthCamera
@@ -62,11 +64,13 @@ class Scene:
     occluders: list[Solid | tuple[np.ndarray, float, float]] = field(default_factory=list)
     twin: bool = False
     occlusion: float = 0.0
+    indistinct: tuple[int, ...] = ()
 
     @property
     def expected(self) -> str:
-        """The right status for this scene."""
-        return "ambiguous" if self.twin else "ok"
+        """The right status for this scene: ``ambiguous`` beside a twin in view or a look-alike
+        that the camera cannot tell from the object (``indistinct``)."""
+        return "ambiguous" if self.twin or self.indistinct else "ok"
 
     @property
     def T_camera_object(self) -> np.ndarray:
@@ -183,6 +187,7 @@ def sample_scene(seed: int, *, kinds: tuple[str, ...] = KINDS, twin_probability:
         scene.occlusion = hidden_fraction(scene)
     if rng.random() < occlusion_probability:
         _place_occluders(scene, rng, max_occlusion)
+    scene.indistinct = tuple(indistinguishable(scene))
     return scene
 
 
@@ -272,13 +277,18 @@ def camera(scene: Scene, noise: KinectNoise | None = None,
     return SimDepthCamera(mj, d, scene.T_world_camera, intrinsics, noise, seed=scene.seed)
 
 
+def object_pixels(scene: Scene, intrinsics: Intrinsics = TRUTH_INTRINSICS) -> int:
+    """Pixels the object alone (nothing else in the scene) would cover."""
+    cam = camera(scene, KinectNoise(enabled=False), intrinsics)
+    obj = [cam.model.geom(f"object_{i}").id for i in range(len(scene.obj.parts))]
+    return int(np.isin(cam.geom_ids(np.eye(6, dtype=np.uint8)[_OBJECT_GROUP]), obj).sum())
+
+
 def _twin_in_view(scene: Scene) -> bool:
     """Whether the twin (distractor 0) shows at least half as many pixels as the object alone."""
-    cam = camera(scene, KinectNoise(enabled=False), Intrinsics.from_fov(320, 240))
-    obj = [cam.model.geom(f"object_{i}").id for i in range(len(scene.obj.parts))]
+    cam = camera(scene, KinectNoise(enabled=False), TRUTH_INTRINSICS)
     twin = [cam.model.geom(f"distractor0_{i}").id for i in range(len(scene.obj.parts))]
-    alone = np.isin(cam.geom_ids(np.eye(6, dtype=np.uint8)[_OBJECT_GROUP]), obj).sum()
-    return bool(np.isin(cam.geom_ids(), twin).sum() >= 0.5 * alone)
+    return bool(np.isin(cam.geom_ids(), twin).sum() >= 0.5 * object_pixels(scene))
 
 
 def move_object(cam: SimDepthCamera, T_world_object: np.ndarray) -> None:
@@ -290,9 +300,9 @@ def move_object(cam: SimDepthCamera, T_world_object: np.ndarray) -> None:
 
 def hidden_fraction(scene: Scene) -> float:
     """Fraction of the object's pixels that something else hides (1 when it is out of view)."""
-    cam = camera(scene, KinectNoise(enabled=False), Intrinsics.from_fov(320, 240))
+    cam = camera(scene, KinectNoise(enabled=False), TRUTH_INTRINSICS)
     obj = [cam.model.geom(f"object_{i}").id for i in range(len(scene.obj.parts))]
-    alone = np.isin(cam.geom_ids(np.eye(6, dtype=np.uint8)[_OBJECT_GROUP]), obj).sum()
+    alone = object_pixels(scene)
     return 1.0 - float(np.isin(cam.geom_ids(), obj).sum()) / alone if alone else 1.0
 
 
@@ -315,9 +325,7 @@ def judge(scene: Scene, status: str, T_camera_object: np.ndarray | None,
         out["position_error_mm"] = 1e3 * float(np.linalg.norm(T_camera_object[:3, 3] - T_true[:3, 3]))
         out["rotation_error_deg"] = rotation_error_deg(T_true[:3, :3], T_camera_object[:3, :3], symmetries)
         close = out["position_error_mm"] <= RIGHT_MM and out["rotation_error_deg"] <= RIGHT_DEG
-    if scene.twin:
-        out["right"] = status == "ambiguous"
-    else:
-        out["right"] = status == "ok" and close
-    out["false_ok"] = status == "ok" and not (close and not scene.twin)
+    ambiguous = scene.expected == "ambiguous"
+    out["right"] = status == "ambiguous" if ambiguous else status == "ok" and close
+    out["false_ok"] = status == "ok" and not (close and not ambiguous)
     return out

@@ -13,6 +13,7 @@ on another cluster, which may be an identical twin whose fit is poorer)."""
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -25,19 +26,21 @@ from .camera import DepthFrame, Intrinsics, backproject
 from .cloud import to_o3d
 from .hypotheses import distinct_turns, footprint, resting_poses, support_plane
 from .model import ObjectModel, rotation_error_deg
-from .verify import ModelRenderer, Verdict, VerifyParams, lookalikes, segment_mask, verify
+from .verify import ModelRenderer, Verdict, VerifyParams, lookalikes, segment_explained, segment_mask, verify
 
 _REG = o3d.pipelines.registration
 STATUSES = ("ok", "ambiguous", "object not found", "empty frame")
 
 
 class Hypothesis(NamedTuple):
-    """A refined pose, its verdict, the cluster it came from and that cluster's pixels."""
+    """A refined pose, its verdict, the cluster it came from, that cluster's pixels and the
+    fraction of the cluster's points the pose explains (:func:`segment_explained`)."""
 
     T_camera_object: np.ndarray
     verdict: Verdict
     cluster: int
     segment: np.ndarray
+    explained: float = 1.0
 
 
 class Verified(NamedTuple):
@@ -58,6 +61,7 @@ class Verified(NamedTuple):
     best: Hypothesis | None = None
     rival_z: float = 0.0
     rival_same: bool = False
+    rival_rate_z: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,8 @@ class VerifiedParams:
     cluster_eps: float = 0.02
     cluster_min_points: int = 15
     max_clusters: int = 8
+    split_eps: float = 0.012
+    max_unions: int = 4
     slack: float = 0.03
     prescore_keep: int = 3
     prescore_rays: int = 1000
@@ -100,9 +106,13 @@ class VerifiedParams:
     lookalike_margin: float = 0.01
     lookalike_z: float = 3.0
     lookalike_checks: int = 8
+    lookalike_window: float = 0.15
+    #: The least fraction of its cluster's points a hypothesis must explain (below it: part of a
+    #: bigger object, or a wrong pose); the right poses on seeds 10000-10035 explained >= 0.983.
+    min_explained: float = 0.975
     distinct_mm: float = 10.0
     distinct_deg: float = 5.0
-    verify: VerifyParams = field(default_factory=VerifyParams)
+    verify: VerifyParams = field(default_factory=lambda: VerifyParams(grazing_deg=75.0))
 
 
 def paired_z(best: Verdict, rival: Verdict) -> float:
@@ -112,16 +122,29 @@ def paired_z(best: Verdict, rival: Verdict) -> float:
     return (rival.against - best.against) / float(np.sqrt(rival.against + best.against + 1.0))
 
 
+def rate_z(best: Verdict, rival: Verdict) -> float:
+    """How many standard deviations the rival's rate of evidence against (per compared pixel)
+    exceeds the best's (two-proportion test): an object elsewhere seen with more pixels, as a
+    twin may be, has more pixels against it at the same rate."""
+    n1, n2 = best.agree + best.against, rival.agree + rival.against
+    if n1 <= 0 or n2 <= 0:
+        return 0.0
+    pooled = (best.against + rival.against) / (n1 + n2)
+    se = np.sqrt(max(pooled * (1 - pooled), 1e-12) * (1 / n1 + 1 / n2))
+    return float((rival.against / n2 - best.against / n1) / se)
+
+
 def decide(score: float, coverage: float, rival: float, params: VerifiedParams, rival_z: float = 0.0,
-           rival_same: bool = False) -> str:
+           rival_same: bool = False, rival_rate_z: float = 0.0) -> str:
     """Status of the best hypothesis given its score, visible coverage, best distinct rival's score,
-    how decisively the data prefer the best to that rival (:func:`paired_z`) and whether the rival
-    is another pose on the same cluster (a rival elsewhere may be a twin whose fit is poorer: it
-    needs the stricter ``decisive_z_elsewhere``)."""
+    how decisively the data prefer the best to that rival and whether the rival is another pose
+    of the same segment (:func:`paired_z` against ``decisive_z``) or an object elsewhere, which may
+    be a twin seen with more or fewer pixels (:func:`rate_z` against ``decisive_z_elsewhere``)."""
     if score < params.ok_score or coverage < params.min_coverage:
         return "object not found"
     close = rival >= score - params.ambiguity_margin or rival >= params.rival_floor
-    if close and rival_z < (params.decisive_z if rival_same else params.decisive_z_elsewhere):
+    z, bound = (rival_z, params.decisive_z) if rival_same else (rival_rate_z, params.decisive_z_elsewhere)
+    if close and z < bound:
         return "ambiguous"
     return "ok"
 
@@ -149,6 +172,7 @@ class VerifiedLocalizer:
         """Localize in a depth image [m] (NaN = no return); ``up`` is the world's vertical in the
         camera frame when known; ``mask`` (H, W bool) limits where the object is searched."""
         t0 = time.perf_counter()
+        o3d.utility.random.seed(0)  # the plane's RANSAC: the same frame gives the same answer
         p = self.params
         d = np.asarray(depth, dtype=float)
         if mask is not None:
@@ -160,9 +184,11 @@ class VerifiedLocalizer:
         pcd = to_o3d(pts).voxel_down_sample(p.voxel)
         plane, on_plane = support_plane(pcd, p.plane_distance, up)
         cand = self._clusters(pcd, plane, on_plane)
+        clouds = [np.asarray(c.points) for c in cand]
+        masks = [segment_mask(P, K, p.voxel * p.stride) for P in clouds]
         hyps = []
         for k, cluster in enumerate(cand):
-            hyps += self._hypotheses(cluster, plane, depth, K, k)
+            hyps += self._hypotheses(cluster, plane, depth, K, k, masks, clouds)
         out = self._decide(hyps, plane, 0.0, depth, K)
         return out._replace(time_s=time.perf_counter() - t0)
 
@@ -176,24 +202,65 @@ class VerifiedLocalizer:
             rest = rest.select_by_index(np.flatnonzero(h > self.renderer.params.tolerance(P[:, 2])))
         if len(rest.points) < p.cluster_min_points:
             return []
-        labels = np.asarray(rest.cluster_dbscan(p.cluster_eps, 5))
-        out = []
-        for lab in np.unique(labels[labels >= 0]):
-            idx = np.flatnonzero(labels == lab)
-            if idx.size < p.cluster_min_points:
-                continue
-            c = rest.select_by_index(idx)
-            P = np.asarray(c.points)
-            # A part of the object seen from one side spans no more than the object (plus noise).
-            noise = float(self.renderer.params.tolerance(np.array(np.median(P[:, 2]))))
-            size = float(np.linalg.norm(footprint(P, plane, noise)[2])) if plane is not None else 0.0
-            if size <= self.diag + p.slack + 2 * noise:
-                out.append((abs(size - self.diag), c))
-        out.sort(key=lambda x: x[0])
+        fit, big = self._segments(rest, plane, p.cluster_eps)
+        # Objects 2 cm apart may join: a segment too big for the object is split more finely.
+        for c in big:
+            fit += self._segments(c, plane, p.split_eps)[0]
+        # An occluder in front may cut the object in two: neighbouring segments that fit together.
+        pairs = []
+        for (_, a), (_, b) in itertools.combinations(fit, 2):
+            if len(pairs) < p.max_unions and self._fits(a + b, plane) is not None:
+                gap = np.linalg.norm(np.asarray(a.points).mean(0) - np.asarray(b.points).mean(0))
+                if gap < self.diag:
+                    pairs.append((abs(self._fits(a + b, plane) - self.diag), a + b))
+        out = sorted(fit + pairs, key=lambda x: x[0])
         return [c for _, c in out[: p.max_clusters]]
 
+    def _fits(self, c: o3d.geometry.PointCloud, plane: np.ndarray | None) -> float | None:
+        """The seen size of a segment [m] when a part of the object seen from one side could span
+        it (no more than the object plus noise), else None."""
+        P = np.asarray(c.points)
+        noise = float(self.renderer.params.tolerance(np.array(np.median(P[:, 2]))))
+        size = float(np.linalg.norm(footprint(P, plane, noise)[2])) if plane is not None else 0.0
+        return size if size <= self.diag + self.params.slack + 2 * noise else None
+
+    def _segments(self, pcd: o3d.geometry.PointCloud, plane: np.ndarray | None,
+                  eps: float) -> tuple[list[tuple[float, o3d.geometry.PointCloud]], list]:
+        """DBSCAN segments of ``pcd`` that fit the object (with |size - model diagonal|), and those
+        too big for it."""
+        labels = np.asarray(pcd.cluster_dbscan(eps, 5))
+        fit, big = [], []
+        for lab in np.unique(labels[labels >= 0]):
+            idx = np.flatnonzero(labels == lab)
+            if idx.size < self.params.cluster_min_points:
+                continue
+            c = pcd.select_by_index(idx)
+            size = self._fits(c, plane)
+            if size is None:
+                big.append(c)
+            else:
+                fit.append((abs(size - self.diag), c))
+        return fit, big
+
+    def _own_segments(self, T_camera_object: np.ndarray, masks: list[np.ndarray], clouds: list[np.ndarray],
+                      k: int, tol: float) -> np.ndarray:
+        """The pixels of segment ``k`` and of every other segment that the model at the pose
+        explains for the most part (an occluder in front may cut the object into pieces: they are
+        all this pose's business)."""
+        seg = masks[k].copy()
+        R, t = T_camera_object[:3, :3], T_camera_object[:3, 3]
+        for j, P in enumerate(clouds):
+            if j == k or seg[masks[j]].all():
+                continue
+            local = ((P - t) @ R).astype(np.float32)
+            d = self.renderer.scene.compute_distance(o3d.core.Tensor(local)).numpy()
+            if np.mean(d <= tol) >= 0.5:
+                seg |= masks[j]
+        return seg
+
     def _hypotheses(self, cluster: o3d.geometry.PointCloud, plane: np.ndarray | None, depth: np.ndarray,
-                    K: Intrinsics, k: int) -> list[Hypothesis]:
+                    K: Intrinsics, k: int, masks: list[np.ndarray],
+                    clouds: list[np.ndarray]) -> list[Hypothesis]:
         p = self.params
         if plane is None:
             return []
@@ -201,12 +268,10 @@ class VerifiedLocalizer:
         z = float(np.median(pts[:, 2]))
         tol = float(self.renderer.params.tolerance(np.array(z)))
         starts = resting_poses(self.model, self.turns, pts, plane, p.slack, tol)
-        seg = segment_mask(pts, K, p.voxel * p.stride)
+        seg = masks[k]
         pre = sorted(starts, key=lambda T: -verify(self.renderer, depth, K, T, plane, p.prescore_rays,
                                                    seg).score)
-        cluster.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3 * p.voxel, max_nn=30))
-        cluster.orient_normals_towards_camera_location(np.zeros(3))
-        out = []
+        out = []  # point-to-plane ICP uses the model's normals (none needed on the cluster)
         for T in pre[: p.prescore_keep]:
             T_oc = transform_inverse(T)
             for dist in (3 * tol, tol):
@@ -218,7 +283,11 @@ class VerifiedLocalizer:
             low = float(((self.model.vertices @ T_co[:3, :3].T + T_co[:3, 3]) @ plane[:3]).min() + plane[3])
             if low < -tol or (p.resting and low > tol):
                 continue
-            out.append(Hypothesis(T_co, verify(self.renderer, depth, K, T_co, plane, segment=seg), k, seg))
+            if p.resting:  # set down on the plane, which thousands of points fix to a millimetre
+                T_co[:3, 3] -= low * plane[:3]
+            own = self._own_segments(T_co, masks, clouds, k, tol)
+            out.append(Hypothesis(T_co, verify(self.renderer, depth, K, T_co, plane, segment=own), k, own,
+                                  segment_explained(self.renderer, pts, K, T_co, plane)))
         return out
 
     def distinct(self, a: np.ndarray, b: np.ndarray) -> bool:
@@ -244,17 +313,20 @@ class VerifiedLocalizer:
         if not hyps:
             return Verified("object not found", None, 0.0, 0.0, 0.0, elapsed, 0, plane)
         hyps = sorted(hyps, key=lambda h: -h.verdict.score)
-        # Best first, each checked against the look-alikes until the best and its best distinct
-        # rival are both this object (at most ``lookalike_checks`` hypotheses dropped as another).
-        # A rival below both the ambiguity margin and the floor cannot change the decision.
+        # Best first, each checked until the best and its best distinct rival are both this object:
+        # a pose that leaves part of its segment unexplained is not (part of a bigger object, or a
+        # wrong pose), nor one that a look-alike explains better (those within ``lookalike_window``
+        # of the best; at most ``lookalike_checks`` dropped). The window does not depend on the
+        # decision's thresholds, so they can be calibrated on recorded trials.
         best: Hypothesis | None = None
         rival: Hypothesis | None = None
         dropped = 0
         for h in hyps:
             if best is not None and not self.distinct(h.T_camera_object, best.T_camera_object):
                 continue
-            relevant = best is None or h.verdict.score >= min(best.verdict.score - p.ambiguity_margin,
-                                                               p.rival_floor)
+            relevant = best is None or h.verdict.score >= best.verdict.score - p.lookalike_window
+            if h.explained < p.min_explained:
+                continue
             if relevant and dropped < p.lookalike_checks and self._lookalike(h, depth, K, plane):
                 dropped += 1
                 continue
@@ -265,13 +337,13 @@ class VerifiedLocalizer:
         if best is None:
             return Verified("object not found", None, 0.0, 0.0, 0.0, elapsed, len(hyps), plane)
         s, cov = best.verdict.score, best.verdict.coverage
-        r, z = 0.0, 0.0
+        r, z, zr, same = 0.0, 0.0, 0.0, False
         if rival is not None:
             r = rival.verdict.score
-        same = rival is not None and rival.cluster == best.cluster
-        if rival is not None:
-            z = paired_z(*(verify(self.renderer, depth, K, h.T_camera_object, plane, p.paired_rays, h.segment)
-                           for h in (best, rival)))
-        status = decide(s, cov, r, p, z, same)
+            same = bool((rival.segment & best.segment).any())
+            dense = [verify(self.renderer, depth, K, h.T_camera_object, plane, p.paired_rays, h.segment)
+                     for h in (best, rival)]
+            z, zr = paired_z(*dense), rate_z(*dense)
+        status = decide(s, cov, r, p, z, same, zr)
         pose = best.T_camera_object if status == "ok" else None
-        return Verified(status, pose, s, cov, r, elapsed, len(hyps), plane, best, z, same)
+        return Verified(status, pose, s, cov, r, elapsed, len(hyps), plane, best, z, same, zr)

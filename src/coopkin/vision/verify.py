@@ -54,8 +54,11 @@ class Verdict(NamedTuple):
 @dataclass(frozen=True)
 class VerifyParams:
     """Noise model for the tolerance, its floor [m], the weight of missing returns, the number of
-    rays per hypothesis (the stride adapts), the margin around the object's projection [px], and
-    how far from the model's surface [m] a measured point it leaves unexplained counts against it."""
+    rays per hypothesis (the stride adapts), the margin around the object's projection [px], how
+    far from the model's surface [m] a measured point it leaves unexplained counts against it, and
+    the incidence angle [deg] beyond which a missing return is not evidence against (None: always
+    is, and the tolerance ignores the incidence; else it grows with the model surface's incidence
+    as the noise model's does; the Kinect model returns nothing beyond 80 deg)."""
 
     noise: KinectNoise = field(default_factory=KinectNoise)
     min_tolerance: float = 0.008
@@ -63,12 +66,14 @@ class VerifyParams:
     rays: int = 5000
     margin_px: int = 6
     reach: float = 0.07
+    grazing_deg: float | None = None
 
-    def tolerance(self, z: np.ndarray) -> np.ndarray:
-        """Depth agreement tolerance [m] at depth z [m]."""
+    def tolerance(self, z: np.ndarray, theta: np.ndarray | None = None) -> np.ndarray:
+        """Depth agreement tolerance [m] at depth z [m] and incidence angle theta [rad] (0 if not
+        given)."""
         n = self.noise
-        return np.maximum(2.5 * n.axial_sigma(z, np.zeros_like(z)) + 0.5 * n.inv_depth_step * z**2,
-                          self.min_tolerance)
+        theta = np.zeros_like(z) if theta is None else theta
+        return np.maximum(2.5 * n.axial_sigma(z, theta) + 0.5 * n.inv_depth_step * z**2, self.min_tolerance)
 
 
 class ModelRenderer:
@@ -104,20 +109,30 @@ class ModelRenderer:
 
     def render(self, T_camera_object: np.ndarray, K: Intrinsics, rows: slice, cols: slice) -> np.ndarray:
         """Model depth [m] on the pixel grid rows x cols (inf where the model is not hit)."""
+        return self.render_incidence(T_camera_object, K, rows, cols)[0]
+
+    def render_incidence(self, T_camera_object: np.ndarray, K: Intrinsics, rows: slice,
+                         cols: slice) -> tuple[np.ndarray, np.ndarray]:
+        """Model depth [m] (inf where not hit) and the cosine of the incidence angle of each ray on
+        the model's surface (0 where not hit) on the pixel grid rows x cols."""
         vv, uu = np.meshgrid(np.arange(K.height)[rows], np.arange(K.width)[cols], indexing="ij")
         d = np.stack([(uu - K.cx) / K.fx, (vv - K.cy) / K.fy, np.ones(uu.shape)], axis=-1).reshape(-1, 3)
         R, t = T_camera_object[:3, :3], T_camera_object[:3, 3]
         rays = np.empty((d.shape[0], 6), dtype=np.float32)
         rays[:, :3] = -R.T @ t
         rays[:, 3:] = d @ R
-        hit = self.scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
-        return hit.reshape(uu.shape).astype(float)
+        ans = self.scene.cast_rays(o3d.core.Tensor(rays))
+        hit = ans["t_hit"].numpy()
+        n = ans["primitive_normals"].numpy()
+        cos = np.abs(np.einsum("ij,ij->i", n, rays[:, 3:])) / np.linalg.norm(rays[:, 3:], axis=1)
+        cos = np.where(np.isfinite(hit), cos, 0.0)
+        return hit.reshape(uu.shape).astype(float), cos.reshape(uu.shape)
 
 
 def lookalikes(model: ObjectModel, step: float = 0.02,
                params: VerifyParams | None = None) -> list[ModelRenderer]:
     """Renderers of look-alikes: the model ``step`` [m] longer or shorter along one of its axes,
-    stretched from either end (12 variants; shrinking stops at 10 mm)."""
+    stretched from either end or about its middle (18 variants; shrinking stops at 10 mm)."""
     V = np.asarray(model.vertices, dtype=float)
     lo, hi = V.min(axis=0), V.max(axis=0)
     out = []
@@ -126,7 +141,7 @@ def lookalikes(model: ObjectModel, step: float = 0.02,
         for delta in (step, -step):
             if ext + delta < 0.01:
                 continue
-            for anchor in (lo[k], hi[k]):
+            for anchor in (lo[k], hi[k], 0.5 * (lo[k] + hi[k])):
                 W = V.copy()
                 W[:, k] = anchor + (V[:, k] - anchor) * (ext + delta) / ext
                 out.append(ModelRenderer(replace(model, vertices=W), params))
@@ -146,14 +161,15 @@ def verify(renderer: ModelRenderer, depth: np.ndarray, K: Intrinsics, T_camera_o
     if roi is None:
         return Verdict(0.0, 0.0, 0, 0, 0, 0, 0)
     rows, cols, _ = roi
-    r = renderer.render(T_camera_object, K, rows, cols)
+    r, cos = renderer.render_incidence(T_camera_object, K, rows, cols)
     on = np.isfinite(r)
     n_on = int(on.sum())
     if n_on == 0:
         return Verdict(0.0, 0.0, 0, 0, 0, 0, 0)
     m = depth[rows, cols].astype(float)
     # Each rendered pixel is compared with its 3 x 3 neighbourhood (lateral noise at silhouettes).
-    tol = p.tolerance(np.where(on, r, 1.0))
+    theta = np.arccos(np.clip(cos, 0.0, 1.0)) if p.grazing_deg is not None else None
+    tol = p.tolerance(np.where(on, r, 1.0), theta)
     agree, behind, front, any_seen = (np.zeros(r.shape, dtype=bool) for _ in range(4))
     for dy, dx in ((0, 0), (-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1)):
         mk = _shifted(depth, rows, cols, dy, dx)
@@ -166,7 +182,9 @@ def verify(renderer: ModelRenderer, depth: np.ndarray, K: Intrinsics, T_camera_o
     agree &= on
     occluded = on & ~agree & front
     see_through = on & ~agree & ~front & behind
-    missing = on & ~any_seen
+    missing = on & ~any_seen & ~_beyond_silhouette(~np.isfinite(m) & ~any_seen, on)
+    if p.grazing_deg is not None:  # the sensor returns nothing at grazing incidence: not evidence
+        missing &= cos > np.cos(np.radians(p.grazing_deg))
     bulge = np.zeros(r.shape, dtype=bool)
     if segment is not None:
         own = segment[rows, cols]
@@ -192,6 +210,20 @@ def segment_mask(points: np.ndarray, K: Intrinsics, spacing: float) -> np.ndarra
     mask[v[ok].astype(int), u[ok].astype(int)] = 1
     k = int(np.ceil(spacing * K.fx / float(np.median(points[:, 2])))) * 2 + 1
     return cv2.dilate(mask, np.ones((k, k), np.uint8)).astype(bool)
+
+
+def _beyond_silhouette(blank: np.ndarray, on: np.ndarray) -> np.ndarray:
+    """Pixels of the regions without returns that reach outside the rendered silhouette: something
+    nearer than the sensor's range, or beyond it, not a hole in the object's surface."""
+    import cv2
+
+    n, labels = cv2.connectedComponents(blank.astype(np.uint8), connectivity=8)
+    if n <= 1:
+        return np.zeros(blank.shape, dtype=bool)
+    outside = np.zeros(n, dtype=bool)
+    outside[np.unique(labels[blank & ~on])] = True
+    outside[0] = False
+    return outside[labels]
 
 
 def _shifted(depth: np.ndarray, rows: slice, cols: slice, dy: int, dx: int) -> np.ndarray:
@@ -227,3 +259,37 @@ def _unexplained(renderer: ModelRenderer, m: np.ndarray, on: np.ndarray, rows: s
     local = (pts[keep] - T[:3, 3]) @ T[:3, :3]
     dist = renderer.scene.compute_distance(o3d.core.Tensor(local.astype(np.float32))).numpy()
     return int((dist <= renderer.params.reach).sum())
+
+
+def segment_explained(renderer: ModelRenderer, points: np.ndarray, K: Intrinsics,
+                      T_camera_object: np.ndarray, plane: np.ndarray | None = None,
+                      lateral_px: float = 2.0) -> float:
+    """Fraction of a segment's measured points (camera frame, (N, 3)) that the model at the pose
+    explains, at the camera's full resolution: a point is explained when the model's surface is
+    within the depth tolerance of it along its own ray or along a ray ``lateral_px`` pixels beside
+    it (lateral noise at silhouettes), or within ``lateral_px`` pixels' width of it. Points farther
+    than ``reach`` from the model's surface are another object's and do not count, nor do those
+    less than twice the tolerance above the support ``plane`` (n, d) when given (its noisy points).
+    A model fitted inside a bigger look-alike leaves the rest of that segment unexplained; the
+    object itself explains its whole segment (1 when none count)."""
+    if plane is not None:
+        points = points[points @ plane[:3] + plane[3] > 2 * renderer.params.tolerance(points[:, 2])]
+    if points.shape[0] == 0:
+        return 1.0
+    R, t = T_camera_object[:3, :3], T_camera_object[:3, 3]
+    z = points[:, 2]
+    d = points / z[:, None]
+    shifts = ((0.0, 0.0), (lateral_px / K.fx, 0.0), (-lateral_px / K.fx, 0.0), (0.0, lateral_px / K.fy),
+              (0.0, -lateral_px / K.fy))
+    rays = np.empty((len(shifts) * d.shape[0], 6), dtype=np.float32)
+    rays[:, :3] = -R.T @ t
+    rays[:, 3:] = np.concatenate([(d + [dx, dy, 0.0]) @ R for dx, dy in shifts])
+    hit = renderer.scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().reshape(len(shifts), -1)
+    tol = renderer.params.tolerance(z)
+    local = ((points - t) @ R).astype(np.float32)
+    dist = renderer.scene.compute_distance(o3d.core.Tensor(local)).numpy()
+    # On a face seen at a grazing angle the noise moves a point along its ray, nearly along the
+    # face: it stays within the lateral tolerance of the surface.
+    explained = (np.abs(hit - z) <= tol).any(axis=0) | (dist <= lateral_px * z / K.fx)
+    counted = (dist <= renderer.params.reach) | explained
+    return float(explained.sum() / counted.sum()) if counted.any() else 1.0
