@@ -191,11 +191,7 @@ class CompiledPeriod:
                              f"{self.arm_c[kernel.C_QDMAX, i, j]:.3f} rad/s: arm stopped")
         if code == kernel.ARM_NOT_FINITE:
             raise SafetyStop(f"non-finite joint velocity command {qd}: arm stopped")
-        self.monitor.raise_for(self.monitor_reading())
-
-    def monitor_reading(self) -> np.ndarray:
-        """The reading the monitor refused (the sensors' last, as normal forces [N])."""
-        return -self.sensors.last2[:, 2]
+        self.monitor.raise_for(-self.sensors.last2[:, 2], code, i)  # the reading it refused [N]
 
     def carried_load(self) -> float:
         """The load the pads carried this period [N] (computed with the period)."""

@@ -41,12 +41,12 @@ class ForceMonitor:
         F = np.ascontiguousarray(self.source(), dtype=float)
         if force_check(F, self.limit, self.frozen_periods or 0, self.last, self.same, self.counters,
                        self._status):
-            self.raise_for(F)
+            self.raise_for(F, int(self._status[0]), int(self._status[1]))
         return F
 
-    def raise_for(self, F: np.ndarray) -> None:
-        """Raise the SafetyStop of the reading ``F`` [N] the compiled check refused."""
-        code, i = int(self._status[0]), int(self._status[1])
+    def raise_for(self, F: np.ndarray, code: int, i: int) -> None:
+        """Raise the SafetyStop of the reading ``F`` [N] the compiled check refused with ``code``
+        (SATURATED or FROZEN) for arm ``i``."""
         if code == SATURATED:
             raise SafetyStop(f"force sensor of {self.names[i]} saturated ({F[i]:.1f} N, range "
                              f"{self.limit:.0f} N): every arm stopped")
