@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._small_linalg import gram, matmul, matvec, solve, tmatvec
 from .kinematics._kernels import fk_jacobian, pose_error_sin, vee_of_product
 from .kinematics._path_kernel import _abs_det6
 
@@ -53,9 +54,41 @@ def implied_objects(T_world_tcps, sticks, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _polar_rotation(A, out):  # pragma: no cover - compiled
+    """out = the rotation nearest to A (3 x 3, det A > 0) in the Frobenius norm, A's orthogonal polar
+    factor, by Newton's iteration X <- (X + X^-T) / 2 (quadratic convergence; a mean of nearly equal
+    rotations needs 2-3 steps); False when det A <= 0 or it does not converge (use the SVD)."""
+    X = A.copy()
+    for _ in range(30):
+        c00 = X[1, 1] * X[2, 2] - X[1, 2] * X[2, 1]  # cofactors: X^-T = cof(X) / det X
+        c01 = X[1, 2] * X[2, 0] - X[1, 0] * X[2, 2]
+        c02 = X[1, 0] * X[2, 1] - X[1, 1] * X[2, 0]
+        c10 = X[0, 2] * X[2, 1] - X[0, 1] * X[2, 2]
+        c11 = X[0, 0] * X[2, 2] - X[0, 2] * X[2, 0]
+        c12 = X[0, 1] * X[2, 0] - X[0, 0] * X[2, 1]
+        c20 = X[0, 1] * X[1, 2] - X[0, 2] * X[1, 1]
+        c21 = X[0, 2] * X[1, 0] - X[0, 0] * X[1, 2]
+        c22 = X[0, 0] * X[1, 1] - X[0, 1] * X[1, 0]
+        det = X[0, 0] * c00 + X[0, 1] * c01 + X[0, 2] * c02
+        if not det > 0.0:
+            return False
+        C = ((c00, c01, c02), (c10, c11, c12), (c20, c21, c22))
+        change = 0.0
+        for i in range(3):
+            for j in range(3):
+                x = 0.5 * (X[i, j] + C[i][j] / det)
+                change = max(change, abs(x - X[i, j]))
+                X[i, j] = x
+        if change <= 1e-15:
+            out[:3, :3] = X
+            return True
+    return False
+
+
+@njit(cache=True)
 def mean_pose(T, out):  # pragma: no cover - compiled
     """out = mean of the poses T (M, 4, 4): average position, chordal mean rotation (the nearest
-    rotation to the sum, by SVD)."""
+    rotation to the sum: its polar factor, by SVD where Newton's iteration does not apply)."""
     M = T.shape[0]
     R = np.zeros((3, 3))
     for i in range(3):
@@ -65,11 +98,12 @@ def mean_pose(T, out):  # pragma: no cover - compiled
             for j in range(3):
                 R[i, j] += T[m, i, j]
         out[i, 3] = p / M
-    U, _, Vt = np.linalg.svd(R)
-    if np.linalg.det(U @ Vt) < 0.0:
-        for i in range(3):
-            U[i, 2] = -U[i, 2]
-    out[:3, :3] = U @ Vt
+    if not _polar_rotation(R / M, out):
+        U, _, Vt = np.linalg.svd(R)
+        if np.linalg.det(U @ Vt) < 0.0:
+            for i in range(3):
+                U[i, 2] = -U[i, 2]
+        out[:3, :3] = U @ Vt
     out[3, :3] = 0.0
     out[3, 3] = 1.0
 
@@ -136,10 +170,10 @@ def measure(d, a, alpha, offset, T_flange_tool, qs, R_bases, T_world_tcps, stick
 @njit(cache=True)
 def _damped_apply(J, x, lam2):  # pragma: no cover - compiled
     """J^T (J J^T + lam2 I)^-1 x; NaN when singular."""
-    A = J @ J.T
+    A = gram(J)
     for k in range(A.shape[0]):
         A[k, k] += lam2
-    return J.T @ np.linalg.solve(A, x)
+    return tmatvec(J, solve(A, x))
 
 
 #: Smallest ratio of the Cholesky pivots of J_r J_r^T (the ratio of J_r's singular values, roughly)
@@ -153,7 +187,7 @@ def null_space_projector(J):  # pragma: no cover - compiled
     J (full row rank) gives N = I - J^T (J J^T)^-1 J by Cholesky; otherwise the SVD gives its row
     space, keeping the singular values above 1e-9 of the largest."""
     m, n = J.shape
-    A = J @ J.T
+    A = gram(J)
     L = np.zeros((m, m))
     ok = True
     for j in range(m):  # Cholesky A = L L^T, stopped at a pivot too small against the first
@@ -186,7 +220,7 @@ def null_space_projector(J):  # pragma: no cover - compiled
             if v > tol:
                 rank += 1
         V = np.ascontiguousarray(Vt[:rank])
-    N = -(V.T @ V)
+    N = -gram(np.ascontiguousarray(V.T))
     for k in range(n):
         N[k, k] += 1.0
     return N
@@ -197,8 +231,8 @@ def prioritized_solve(J_r, xd_r, J_a, xd_a, lam2_r, lam2_a):  # pragma: no cover
     """Relative task first (inverse damped by lam2_r), absolute in its exact null space (damped by
     lam2_a)."""
     qd = _damped_apply(J_r, xd_r, lam2_r)
-    JaN = J_a @ null_space_projector(J_r)
-    return qd + _damped_apply(JaN, xd_a - J_a @ qd, lam2_a)
+    JaN = matmul(J_a, null_space_projector(J_r))
+    return qd + _damped_apply(JaN, xd_a - matvec(J_a, qd), lam2_a)
 
 
 @njit(cache=True)
@@ -277,4 +311,4 @@ def damping(lambda0, w0, w):  # pragma: no cover - compiled
 def relative_manipulability(J_r):  # pragma: no cover - compiled
     """w_r = det(J_r J_r^T)^(1/(2(M-1))) of the relative task Jacobian (6(M-1), 6M)."""
     n = J_r.shape[0] // 6
-    return max(np.linalg.det(J_r @ J_r.T), 0.0) ** (1.0 / (2 * n))
+    return max(np.linalg.det(gram(J_r)), 0.0) ** (1.0 / (2 * n))

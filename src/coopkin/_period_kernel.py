@@ -15,6 +15,7 @@ import numpy as np
 from numba import njit
 
 from ._coop_kernel import command, damping, grasp_errors, measure, relative_manipulability
+from ._small_linalg import matmul
 from .control._kernels import team_limit
 from .kinematics._kernels import dh_frames
 from .sim._contact_kernel import contact_wrenches
@@ -248,7 +249,7 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
         for r in range(3):
             w_sticks[i, r, 3] += standoffs[i] * normals[i, r]
             w_rates[i, r] = rates[i] * normals[i, r]
-        w_T_wtcp[i] = T_world_bases[i] @ w_T_tcp[i]
+        w_T_wtcp[i] = matmul(T_world_bases[i], w_T_tcp[i])
     measure(arm_c[C_D], arm_c[C_A], arm_c[C_ALPHA], arm_c[C_OFFSET], T_flange_tool, w_q, R_bases, w_T_wtcp,
             w_sticks, w_frames, w_J_base, w_J_world, w_w, w_T_o, w_T_mean, w_e_r, w_G, w_J_a, w_J_r)
     lam = damping(gains[2], gains[3], w_w.min())

@@ -156,16 +156,20 @@ class CompiledPeriod:
             self._bind()
         self.status[3] = log.n
         ct = d.contact
-        code = kernel.period(mode, k, runner.t, s, ds, T_ref, twist, T_now, ct.geom1, ct.geom2,
-                             ct.efc_address, ct.dim, ct.frame, ct.pos, ct.friction, d.efc_force, *self._args)
+        try:
+            code = kernel.period(mode, k, runner.t, s, ds, T_ref, twist, T_now, ct.geom1, ct.geom2,
+                                 ct.efc_address, ct.dim, ct.frame, ct.pos, ct.friction, d.efc_force,
+                                 *self._args)
+        except np.linalg.LinAlgError:  # as CooperativeController.step
+            self.team.stop()
+            raise SafetyStop("cooperative task Jacobian is singular: raise lambda0 or w0") from None
         if code == OK:
             log._phase[log.n] = phase
             log.n += 1
             mujoco.mj_step(self.m, d, nstep=self.world.substeps)
             self.world.state_version += 1
-            if not np.isfinite(d.qpos).all():
+            if not runner.truth.record():  # the ground truth's row (scores only) and a finite state
                 raise FloatingPointError("MuJoCo state became non-finite")
-            runner.truth.record()
             runner.t += self.team.period
             return OK
         if code in (SETTLED, LOST):  # the runner's own outcomes (LOST: ``status[1]`` names the arm)

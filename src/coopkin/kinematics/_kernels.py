@@ -29,7 +29,13 @@ def dh_frames(d, a, alpha, offset, T_flange_tool, q, out):  # pragma: no cover -
         C[3, 1] = 0.0
         C[3, 2] = 0.0
         C[3, 3] = 1.0
-    out[n + 1] = out[n] @ T_flange_tool
+    F, T = out[n], out[n + 1]  # the tool: flange @ T_flange_tool
+    for r in range(4):
+        for c in range(4):
+            x = 0.0
+            for k in range(4):
+                x += F[r, k] * T_flange_tool[k, c]
+            T[r, c] = x
 
 
 @njit(cache=True)

@@ -42,6 +42,7 @@ def _record(n, geom1, geom2, efc_address, dim, frame, pos, friction, efc_force, 
             q[n, i, j] = qpos[qadr[i, j]]
             tau[n, i, j] = qfrc_actuator[vadr[i, j]] + qfrc_gravcomp[vadr[i, j]]
     support[n] = normal[M]
+    return np.isfinite(qpos).all()
 
 
 class TruthRecorder:
@@ -75,6 +76,11 @@ class TruthRecorder:
         self.support = np.zeros(capacity)
         self.tau = np.zeros((capacity, M, 6))
         self.q = np.zeros((capacity, M, 6))
+        d, p = self.d, self._probes  # the fixed-size views of mjData and the arrays, bound once
+        self._args = (p._pyramidal, p.geoms, p.others, p.sites, d.site_xpos, d.site_xmat, d.xpos, d.xmat,
+                      d.xquat, d.qpos, d.qvel, d.qfrc_actuator, d.qfrc_gravcomp, self.box_id, self.box_v,
+                      self.sites, self.qadr, self.vadr, p.normal, p.force, p.torque, p.local, self.T_box,
+                      self.quat, self.v, self.T_tcp, self.F, self.support, self.tau, self.q)
 
     def reserve(self, rows: int) -> None:
         """Make room for ``rows`` more rows."""
@@ -86,22 +92,20 @@ class TruthRecorder:
         for k, a in old.items():
             getattr(self, k)[:self.n] = a[:self.n]
 
-    def record(self) -> None:
-        """Record the current state as the next row (once per state of the world)."""
+    def record(self) -> bool:
+        """Record the current state as the next row (once per state of the world); returns whether
+        the simulated state is finite."""
         v = self.world.state_version
         if v == self._seen:
-            return
+            return True
         self._seen = v
         if self.n >= self.T_box.shape[0]:
             self.reserve(1)
-        d, p = self.d, self._probes
-        c = d.contact
-        _record(self.n, c.geom1, c.geom2, c.efc_address, c.dim, c.frame, c.pos, c.friction, d.efc_force,
-                p._pyramidal, p.geoms, p.others, p.sites, d.site_xpos, d.site_xmat, d.xpos, d.xmat, d.xquat,
-                d.qpos, d.qvel, d.qfrc_actuator, d.qfrc_gravcomp, self.box_id, self.box_v, self.sites,
-                self.qadr, self.vadr, p.normal, p.force, p.torque, p.local, self.T_box, self.quat, self.v,
-                self.T_tcp, self.F, self.support, self.tau, self.q)
+        c = self.d.contact
+        finite = _record(self.n, c.geom1, c.geom2, c.efc_address, c.dim, c.frame, c.pos, c.friction,
+                         self.d.efc_force, *self._args)
         self.n += 1
+        return finite
 
     def __call__(self) -> dict:
         self.record()
