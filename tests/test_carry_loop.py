@@ -1,6 +1,6 @@
 """The carry's compiled period (coopkin.carry_loop) against the Python path it replaces: the same log
-and ground truth to the bit, and the same safety stops (sensor faults, joint limits, lost contact)
-with the arms stopped."""
+and ground truth to the bit (with fixed and jittered transport delays), and the same safety stops
+(sensor faults, joint limits, lost contact) with the arms stopped."""
 
 import numpy as np
 import pytest
@@ -43,8 +43,9 @@ def _same_logs(a, b) -> None:
         np.testing.assert_array_equal(getattr(a.truth, k)[:a.n], getattr(b.truth, k)[:b.n], err_msg=k)
 
 
-@pytest.mark.parametrize("latency", [LatencyModel(), LatencyModel(delay_cycles=2, hold_s=0.016)],
-                         ids=["no delay", "2-cycle delay and hold"])
+@pytest.mark.parametrize("latency", [LatencyModel(), LatencyModel(delay_cycles=2, hold_s=0.016),
+                                     LatencyModel(delay_cycles=3, jitter_cycles=2, seed=4)],
+                         ids=["no delay", "2-cycle delay and hold", "3-cycle delay with jitter"])
 def test_the_compiled_period_reproduces_the_python_path_bit_for_bit(latency):
     compiled, _, _ = _carry(False, latency=latency)
     python, _, _ = _carry(True, latency=latency)

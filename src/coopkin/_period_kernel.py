@@ -139,6 +139,26 @@ def pipe_push(cmd, ring, head, delay, held, age, hold_cycles, out):  # pragma: n
 
 
 @njit(cache=True)
+def jitter_transport(cmd, delay, arrival, sent, cmds, state, arrived):  # pragma: no cover - compiled
+    """A command sent now that arrives ``delay`` periods later, among those in flight (``arrival``,
+    ``sent`` cycles and ``cmds``, ``state`` = [in flight, this cycle, newest sent that arrived]):
+    ``arrived`` becomes the newest-sent command that has arrived (commands may overtake each other)."""
+    n, cycle = state[0], state[1]
+    arrival[n], sent[n] = cycle + delay, cycle
+    cmds[n] = cmd
+    keep = 0
+    for e in range(n + 1):
+        if arrival[e] > cycle:
+            arrival[keep], sent[keep] = arrival[e], sent[e]
+            cmds[keep] = cmds[e]
+            keep += 1
+        elif sent[e] > state[2]:
+            state[2] = sent[e]
+            arrived[:] = cmds[e]
+    state[0], state[1] = keep, cycle + 1
+
+
+@njit(cache=True)
 def within_limits(q, lo, hi):  # pragma: no cover - compiled
     """Every joint strictly inside (lo, hi)."""
     return bool((q > lo).all() and (q < hi).all())
@@ -154,6 +174,7 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
            law_f, law_P, law_int, law_center, law_bound, law_kp, law_ki, law_balance, law_depth,
            touch, held, standoffs, recent, tolerance, lost, lost_periods,  # phase laws
            idx, has_encoder, arm_c, arm_s, T_flange_tool, T_base_world, ring, ints, hold_cycles, dt,
+           jit_delay, jit_arrival, jit_sent, jit_cmds, jit_state, jit_arrived,  # jittered transport
            T_world_bases, T_base_worlds, R_bases, sticks0, normals, gains, margin,  # team
            w_frames, w_J_base, w_J_world, w_w, w_T_o, w_T_mean, w_e_r, w_G, w_J_a, w_J_r, w_e_a,
            w_qd_raw, w_qd, w_scales, w_e, w_T_tcp, w_T_wtcp, w_sticks, w_rates, w_q, w_load,
@@ -163,7 +184,8 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
     in ``ctrl`` and the log row ``status[3]`` written; SETTLED: the squeeze settled, nothing sent).
     ``idx`` (4, M, 6): each arm's qpos, qvel, actuator and act addresses; ``ints`` (M, 4): site,
     delay, ring head, hold age; ``arm_s`` (4, M, 6): command, executed,
-    held and previous command (read and written)."""
+    held and previous command (read and written); ``jit_delay`` (M,): this period's drawn delay of
+    each arm with a jittered transport (-1: its fixed delay), the rest as :func:`jitter_transport`."""
     M = s_in.shape[0]
     # the pads' sensors and their monitor
     contact_wrenches(geom1, geom2, efc_address, dim, frame, pos, friction, efc_force, pyramidal,
@@ -278,8 +300,14 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
         arm_s[S_CMD, i] = w_qd[i]  # a command every period: the watchdog never goes stale here
         head = ints[i, 2:3]
         age = ints[i, 3:4]
-        pipe_push(arm_s[S_CMD, i], ring[i], head, ints[i, 1], arm_s[S_HELD, i], age, hold_cycles[i],
-                  arm_s[S_EXECUTED, i])
+        if jit_delay[i] >= 0:  # a jittered delay, drawn for this period
+            jitter_transport(arm_s[S_CMD, i], jit_delay[i], jit_arrival[i], jit_sent[i], jit_cmds[i],
+                             jit_state[i], jit_arrived[i])
+            pipe_push(jit_arrived[i], ring[i], head, 0, arm_s[S_HELD, i], age, hold_cycles[i],
+                      arm_s[S_EXECUTED, i])
+        else:
+            pipe_push(arm_s[S_CMD, i], ring[i], head, ints[i, 1], arm_s[S_HELD, i], age, hold_cycles[i],
+                      arm_s[S_EXECUTED, i])
         for j in range(6):
             ctrl[idx[2, i, j]] = arm_s[S_EXECUTED, i, j]
     # the carried load (the place phase's guard) and the log row

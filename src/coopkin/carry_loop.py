@@ -43,7 +43,6 @@ def unsupported(runner) -> str:
         (lambda: len({id(r.world) for r in robots}) != 1, "the arms are not in one world"),
         (lambda: any(r.ideal_joints or not r.check_speed_limits or r.watchdog_periods < 1 for r in robots),
          "ideal joints, unchecked speeds or no watchdog"),
-        (lambda: any(r._pipe.jitter for r in robots), "a jittered transport delay"),
         (lambda: any(m.robot.model.dof != 6 for m in team.members), "arms without 6 joints"),
     ]
     return next((why for bad, why in checks if bad()), "")
@@ -80,6 +79,12 @@ class CompiledPeriod:
         self.ring = np.zeros((M, max(1, *self.delays), 6))
         self.ints = np.zeros((M, 4), dtype=np.int64)
         self.hold = np.array([r._pipe.hold_cycles for r in robots], dtype=np.int64)
+        P = max(r._pipe.arrival.shape[0] for r in robots)
+        self.jittered = [i for i, r in enumerate(robots) if r._pipe.jitter]
+        self._drawn = False
+        self.jit = (np.full(M, -1, dtype=np.int64), np.zeros((M, P), dtype=np.int64),
+                    np.zeros((M, P), dtype=np.int64), np.zeros((M, P, 6)), np.zeros((M, 3), dtype=np.int64),
+                    np.zeros((M, 6)))
         self.arm_s = np.zeros((4, M, 6))
         g = team.coop.gains
         self.gains = np.array([g.kp_absolute, g.kp_relative, g.lambda0, g.w0, LAMBDA_FLOOR])
@@ -111,6 +116,10 @@ class CompiledPeriod:
             self.arm_s[kernel.S_HELD, i], self.arm_s[kernel.S_QD_PREV, i] = pipe.held, m.controller.qd_prev
             self.ring[i, :D] = pipe.ring[:D]
             self.ints[i] = (r._site, D, pipe.head[0], pipe.age[0])
+            _, arrival, sent, cmds, state, arrived = self.jit
+            P = pipe.arrival.shape[0]
+            arrival[i, :P], sent[i, :P], cmds[i, :P] = pipe.arrival, pipe.sent, pipe.cmds
+            state[i], arrived[i] = pipe.jitter_state, pipe.arrived
 
     def scatter(self) -> None:
         """Write the arms' command state back into the Python objects (when the run ends)."""
@@ -121,6 +130,10 @@ class CompiledPeriod:
             pipe.held[:] = self.arm_s[kernel.S_HELD, i]
             pipe.ring[:D] = self.ring[i, :D]
             pipe.head[0], pipe.age[0] = self.ints[i, 2], self.ints[i, 3]
+            _, arrival, sent, cmds, state, arrived = self.jit
+            P = pipe.arrival.shape[0]
+            pipe.arrival[:], pipe.sent[:], pipe.cmds[:] = arrival[i, :P], sent[i, :P], cmds[i, :P]
+            pipe.jitter_state[:], pipe.arrived[:] = state[i], arrived[i]
             m.controller.qd_prev = self.arm_s[kernel.S_QD_PREV, i].copy()
         self.team.T_world_object_measured = self.w_T_mean.copy()
 
@@ -137,7 +150,7 @@ class CompiledPeriod:
             sen.offset2, sen.last2, mon.limit, mon.frozen_periods or 0, mon.last, mon.same, mon.counters,
             *self._law, self.touch, self.held, self.standoffs, self.recent, self.tolerance, self.lost,
             self.runner.params.lost_periods, self.idx, self.has_encoder, self.arm_c, self.arm_s,
-            self.T_flange_tool, self.T_base_world, self.ring, self.ints, self.hold, team.period,
+            self.T_flange_tool, self.T_base_world, self.ring, self.ints, self.hold, team.period, *self.jit,
             team._T_world_bases, team._T_base_worlds, team.coop._R_bases, self.sticks0, self.normals,
             self.gains, team._limits.margin, *self.work,
             *(log.arrays[f] for f in ("t", "p_object_d", "R_object_d", "T_object_measured", "wrenches",
@@ -154,6 +167,10 @@ class CompiledPeriod:
         if log.n >= self._capacity:
             log.reserve(1)
             self._bind()
+        if self.jittered and not self._drawn:  # each jittered arm's delay for the next command sent
+            for i in self.jittered:
+                self.jit[0][i] = self.robots[i]._pipe.draw_delay()
+            self._drawn = True
         self.status[3] = log.n
         ct = d.contact
         try:
@@ -164,6 +181,7 @@ class CompiledPeriod:
             self.team.stop()
             raise SafetyStop("cooperative task Jacobian is singular: raise lambda0 or w0") from None
         if code == OK:
+            self._drawn = False
             log._phase[log.n] = phase
             log.n += 1
             mujoco.mj_step(self.m, d, nstep=self.world.substeps)

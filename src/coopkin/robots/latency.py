@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._period_kernel import pipe_push
+from .._period_kernel import jitter_transport, pipe_push
 from ..errors import ConfigError
 
 
@@ -51,30 +51,29 @@ class CommandPipe:
         self.age = np.full(1, self.hold_cycles, dtype=np.int64)
         self._rng = (np.random.default_rng([latency.seed, zlib.crc32(stream.encode())])
                      if latency.jitter_cycles else None)
-        self._pending: list[tuple[int, int, np.ndarray]] = []  # (arrival cycle, sent cycle, command)
-        self._cycle = 0
-        self._newest = -1
-        self._arrived = np.zeros(dof)
+        #: Jittered commands in flight (arrival and sent cycles, commands), [in flight, this cycle,
+        #: newest sent that arrived] and the last arrived command
+        #: (:func:`coopkin._period_kernel.jitter_transport`).
+        self.arrival = np.zeros(latency.delay_cycles + 1, dtype=np.int64)
+        self.sent = np.zeros(latency.delay_cycles + 1, dtype=np.int64)
+        self.cmds = np.zeros((latency.delay_cycles + 1, dof))
+        self.jitter_state = np.array([0, 0, -1], dtype=np.int64)
+        self.arrived = np.zeros(dof)
 
     @property
     def jitter(self) -> bool:
         """Whether each command's delay is drawn (jitter), so commands may overtake each other."""
         return self._rng is not None
 
-    def _jittered(self, cmd: np.ndarray) -> np.ndarray:
+    def draw_delay(self) -> int:
+        """This period's transport delay [periods] of a jittered pipe."""
         lat = self.latency
-        lo = max(0, lat.delay_cycles - lat.jitter_cycles)
-        delay = int(self._rng.integers(lo, lat.delay_cycles + 1))
-        self._pending.append((self._cycle + delay, self._cycle, cmd.copy()))
-        keep = []
-        for arrival, sent, c in self._pending:
-            if arrival > self._cycle:
-                keep.append((arrival, sent, c))
-            elif sent > self._newest:
-                self._newest, self._arrived = sent, c
-        self._pending = keep
-        self._cycle += 1
-        return self._arrived
+        return int(self._rng.integers(max(0, lat.delay_cycles - lat.jitter_cycles), lat.delay_cycles + 1))
+
+    def _jittered(self, cmd: np.ndarray) -> np.ndarray:
+        jitter_transport(cmd, self.draw_delay(), self.arrival, self.sent, self.cmds, self.jitter_state,
+                         self.arrived)
+        return self.arrived
 
     def push(self, cmd: np.ndarray) -> np.ndarray:
         """Feed this period's command; returns what the arm executes this period."""
@@ -91,7 +90,7 @@ class CommandPipe:
     def clear(self) -> None:
         """Drop everything in flight (after a stop)."""
         self.ring[:] = 0.0
-        self._pending.clear()
-        self._arrived = np.zeros_like(self.held)
+        self.jitter_state[0] = 0
+        self.arrived[:] = 0.0
         self.held[:] = 0.0
         self.age[0] = self.hold_cycles
