@@ -61,7 +61,9 @@ class TrackerParams:
     wrong pose: a flip, an offset, a look-alike), the same pose confirms it and lowers the
     rejection threshold to ``confirm_margin`` below the confirmed score (something touching the
     object, such as the gripper's pads, that the verification cannot explain), none declares it
-    lost. The ICP is robust (a pass within ``refine_coarse``, then within ``refine_distance`` [m]),
+    lost unless at least ``keep_match`` of the visible model points still match (then the
+    localization is asked again after the next ``verify_frames`` failing checks). The ICP is robust
+    (a pass within ``refine_coarse``, then within ``refine_distance`` [m]),
     on at most ``refine_points`` measured points, none of them within ``plane_margin`` +
     ``plane_margin_per_m2`` z^2 [m] of the support plane (z: the point's depth [m]). A score in between and
     ``confident_score`` runs a global localization every ``recheck_every`` checks: a distinct pose
@@ -95,6 +97,7 @@ class TrackerParams:
     refine_points: int = 2000
     refine_tolerance: float = 2e-5
     lost_fraction: float = 0.35
+    keep_match: float = 0.6
     lost_frames: int = 3
     max_speed: float = 0.5
     verify_every: int = 3
@@ -150,7 +153,7 @@ class ParticleTracker:
         self.estimate: np.ndarray | None = None
         self._last_t: float | None = None
         self._last_seen: tuple[np.ndarray, float | None] | None = None
-        self._last_pose: np.ndarray | None = None
+        self._last_pose: tuple[np.ndarray, float] | None = None
         self._bad = 0
         self.renderer = ModelRenderer(model)
         self.use_camera_pose = use_camera_pose
@@ -187,7 +190,9 @@ class ParticleTracker:
         """Drop the state (used to test recovery); the last pose seen is kept as a search window."""
         if self.estimate is not None:
             self._last_seen = (self.estimate[:3, 3].copy(), self._last_t)
-            self._last_pose = self.estimate.copy()
+            # Only a pose in good standing (its last check passed) is worth re-acquiring.
+            good = self._wrong == 0 and np.isfinite(self.score)
+            self._last_pose = (self.estimate.copy(), self.score) if good else None
         self.estimate = None
         self.R = self.p = None
 
@@ -382,6 +387,8 @@ class ParticleTracker:
             if loc.status == "ok":
                 self._wrong = 0
                 self._reject_below = min(pr.verify_score, self.score - pr.confirm_margin)
+            elif best_match >= pr.keep_match:
+                self._wrong = 0  # nothing better found and the model still matches: asked again later
             else:
                 self._bad = pr.lost_frames
         if self._bad >= pr.lost_frames:
@@ -424,14 +431,18 @@ class ParticleTracker:
 
     def _local_fix(self, frame: DepthFrame) -> LocalFix | None:
         """The cheap hypothesis tried before a global localization once the object is lost: the
-        last pose seen, refined by ICP on this frame, if the whole depth image verifies it (score
-        at least ``verify_score``)."""
+        last pose seen while its checks passed, refined by ICP on this frame, if the whole depth
+        image verifies it as well as it did then (score at least ``verify_score``, or
+        ``confirm_margin`` below its last score when that was lower: far or touched objects)."""
         if self._last_pose is None:
             return None
+        T_last, last_score = self._last_pose
+        pr = self.params
         self._find_plane(frame)
-        T, _ = self._refine(frame, self._last_pose)
-        v = verify(self.renderer, frame.depth, frame.intrinsics, T, self.plane, self.params.verify_rays)
-        return LocalFix("ok", T, v.score, self.plane) if v.score >= self.params.verify_score else None
+        T, _ = self._refine(frame, T_last)
+        v = verify(self.renderer, frame.depth, frame.intrinsics, T, self.plane, pr.verify_rays)
+        ok = v.score >= min(pr.verify_score, last_score - pr.confirm_margin)
+        return LocalFix("ok", T, v.score, self.plane) if ok else None
 
     def _relocalize(self, frame: DepthFrame):
         """Global localization, first inside a window around where the object was last seen (it can
