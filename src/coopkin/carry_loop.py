@@ -81,6 +81,7 @@ class CompiledPeriod:
         self.hold = np.array([r._pipe.hold_cycles for r in robots], dtype=np.int64)
         P = max(r._pipe.arrival.shape[0] for r in robots)
         self.jittered = [i for i, r in enumerate(robots) if r._pipe.jitter]
+        self._views, self._views_version = (), -1
         self._drawn = False
         self.jit = (np.full(M, -1, dtype=np.int64), np.zeros((M, P), dtype=np.int64),
                     np.zeros((M, P), dtype=np.int64), np.zeros((M, P, 6)), np.zeros((M, 3), dtype=np.int64),
@@ -172,10 +173,8 @@ class CompiledPeriod:
                 self.jit[0][i] = self.robots[i]._pipe.draw_delay()
             self._drawn = True
         self.status[3] = log.n
-        ct = d.contact
         try:
-            code = kernel.period(mode, k, runner.t, s, ds, T_ref, twist, T_now, ct.geom1, ct.geom2,
-                                 ct.efc_address, ct.dim, ct.frame, ct.pos, ct.friction, d.efc_force,
+            code = kernel.period(mode, k, runner.t, s, ds, T_ref, twist, T_now, *self.contact_views(),
                                  *self._args)
         except np.linalg.LinAlgError:  # as CooperativeController.step
             self.team.stop()
@@ -186,7 +185,7 @@ class CompiledPeriod:
             log.n += 1
             mujoco.mj_step(self.m, d, nstep=self.world.substeps)
             self.world.state_version += 1
-            if not runner.truth.record():  # the ground truth's row (scores only) and a finite state
+            if not runner.truth.record(self.contact_views()):  # the truth's row (scores only), finite state
                 raise FloatingPointError("MuJoCo state became non-finite")
             runner.t += self.team.period
             return OK
@@ -194,6 +193,17 @@ class CompiledPeriod:
             return code
         self.raise_for(code)
         return code
+
+    def contact_views(self) -> tuple:
+        """The contacts' arrays (views of mjData, whose sizes change as MuJoCo steps), fetched once
+        per state of the world: the ground truth's record after a step and the next period's
+        sensing read the same ones."""
+        if self._views_version != self.world.state_version:
+            d = self.d
+            c = d.contact
+            self._views = (c.geom1, c.geom2, c.efc_address, c.dim, c.frame, c.pos, c.friction, d.efc_force)
+            self._views_version = self.world.state_version
+        return self._views
 
     def raise_for(self, code: int) -> None:
         """Stop every arm and raise what the Python path raises for status ``code``."""

@@ -92,18 +92,21 @@ class TruthRecorder:
         for k, a in old.items():
             getattr(self, k)[:self.n] = a[:self.n]
 
-    def record(self) -> bool:
+    def record(self, contacts: tuple = ()) -> bool:
         """Record the current state as the next row (once per state of the world); returns whether
-        the simulated state is finite."""
+        the simulated state is finite. ``contacts``: the current contacts' arrays (geom1, geom2,
+        efc_address, dim, frame, pos, friction of ``mjData.contact``, then ``efc_force``), when the
+        caller has them."""
         v = self.world.state_version
         if v == self._seen:
             return True
         self._seen = v
         if self.n >= self.T_box.shape[0]:
             self.reserve(1)
-        c = self.d.contact
-        finite = _record(self.n, c.geom1, c.geom2, c.efc_address, c.dim, c.frame, c.pos, c.friction,
-                         self.d.efc_force, *self._args)
+        if not contacts:
+            c = self.d.contact
+            contacts = (c.geom1, c.geom2, c.efc_address, c.dim, c.frame, c.pos, c.friction, self.d.efc_force)
+        finite = _record(self.n, *contacts, *self._args)
         self.n += 1
         return finite
 
