@@ -5,11 +5,11 @@ one's minimum time has run out (the document's controller-side speedj loop with 
 from __future__ import annotations
 
 import zlib
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
+from .._period_kernel import jitter_transport, pipe_push
 from ..errors import ConfigError
 
 
@@ -42,48 +42,55 @@ class CommandPipe:
     def __init__(self, latency: LatencyModel, period: float, dof: int, stream: str = "") -> None:
         self.latency = latency
         self.hold_cycles = max(1, int(np.ceil(latency.hold_s / period - 1e-9)))
-        self._queue: deque[np.ndarray] = deque([np.zeros(dof)] * latency.delay_cycles)
+        #: The fixed delay's commands in flight (a ring, ``head[0]`` the oldest), the held command
+        #: and its age ``age[0]`` [periods]: updated in place by the compiled push
+        #: (:func:`coopkin._period_kernel.pipe_push`), which the carry's compiled period also runs.
+        self.ring = np.zeros((max(1, latency.delay_cycles), dof))
+        self.head = np.zeros(1, dtype=np.int64)
+        self.held = np.zeros(dof)
+        self.age = np.full(1, self.hold_cycles, dtype=np.int64)
         self._rng = (np.random.default_rng([latency.seed, zlib.crc32(stream.encode())])
                      if latency.jitter_cycles else None)
-        self._pending: list[tuple[int, int, np.ndarray]] = []  # (arrival cycle, sent cycle, command)
-        self._cycle = 0
-        self._newest = -1
-        self._arrived = np.zeros(dof)
-        self._held = np.zeros(dof)
-        self._age = self.hold_cycles
+        #: Jittered commands in flight (arrival and sent cycles, commands), [in flight, this cycle,
+        #: newest sent that arrived] and the last arrived command
+        #: (:func:`coopkin._period_kernel.jitter_transport`).
+        self.arrival = np.zeros(latency.delay_cycles + 1, dtype=np.int64)
+        self.sent = np.zeros(latency.delay_cycles + 1, dtype=np.int64)
+        self.cmds = np.zeros((latency.delay_cycles + 1, dof))
+        self.jitter_state = np.array([0, 0, -1], dtype=np.int64)
+        self.arrived = np.zeros(dof)
 
-    def _transport(self, cmd: np.ndarray) -> np.ndarray:
-        if self._rng is None:
-            self._queue.append(cmd.copy())
-            return self._queue.popleft()
+    @property
+    def jitter(self) -> bool:
+        """Whether each command's delay is drawn (jitter), so commands may overtake each other."""
+        return self._rng is not None
+
+    def draw_delay(self) -> int:
+        """This period's transport delay [periods] of a jittered pipe."""
         lat = self.latency
-        lo = max(0, lat.delay_cycles - lat.jitter_cycles)
-        delay = int(self._rng.integers(lo, lat.delay_cycles + 1))
-        self._pending.append((self._cycle + delay, self._cycle, cmd.copy()))
-        keep = []
-        for arrival, sent, c in self._pending:
-            if arrival > self._cycle:
-                keep.append((arrival, sent, c))
-            elif sent > self._newest:
-                self._newest, self._arrived = sent, c
-        self._pending = keep
-        self._cycle += 1
-        return self._arrived
+        return int(self._rng.integers(max(0, lat.delay_cycles - lat.jitter_cycles), lat.delay_cycles + 1))
+
+    def _jittered(self, cmd: np.ndarray) -> np.ndarray:
+        jitter_transport(cmd, self.draw_delay(), self.arrival, self.sent, self.cmds, self.jitter_state,
+                         self.arrived)
+        return self.arrived
 
     def push(self, cmd: np.ndarray) -> np.ndarray:
         """Feed this period's command; returns what the arm executes this period."""
-        arrived = self._transport(cmd)
-        if self._age >= self.hold_cycles:
-            self._held = arrived
-            self._age = 0
-        self._age += 1
-        return self._held
+        out = np.empty(self.held.shape[0])
+        cmd = np.ascontiguousarray(cmd, dtype=float)
+        if self.jitter:
+            pipe_push(self._jittered(cmd), self.ring, self.head, 0, self.held, self.age, self.hold_cycles,
+                      out)
+        else:
+            pipe_push(cmd, self.ring, self.head, self.latency.delay_cycles, self.held, self.age,
+                      self.hold_cycles, out)
+        return out
 
     def clear(self) -> None:
         """Drop everything in flight (after a stop)."""
-        for i in range(len(self._queue)):
-            self._queue[i] = np.zeros_like(self._held)
-        self._pending.clear()
-        self._arrived = np.zeros_like(self._held)
-        self._held = np.zeros_like(self._held)
-        self._age = self.hold_cycles
+        self.ring[:] = 0.0
+        self.jitter_state[0] = 0
+        self.arrived[:] = 0.0
+        self.held[:] = 0.0
+        self.age[0] = self.hold_cycles

@@ -22,16 +22,15 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ..spatial import matrix_to_rotvec, rotvec_to_matrix, transform_inverse
 from .camera import DepthFrame, backproject
 from .cloud import frame_cloud, to_o3d
 from .hypotheses import support_plane
-from .icp import icp_point_to_plane
 from .localize import Localizer
 from .model import ObjectModel, rotation_error_deg
-from .se3 import mean_rotation, rotation_angles, so3_exp
+from .se3 import mean_rotation, so3_exp, so3_log
+from .track_kernels import ClosestPointGrid, depth_log_likelihood, icp_grid, roi_points
 from .verified import VerifiedLocalizer
 from .verify import ModelRenderer, verify
 
@@ -46,17 +45,27 @@ TEMPERATURE_POINTS = 30.0
 
 @dataclass(frozen=True)
 class TrackerParams:
-    """Particles, motion noise per frame ([m], [rad]), likelihood widths [m], visible points used,
-    the ICP measurement's noise ([m], [rad]) and the fraction of particles drawn around it,
+    """Particles, motion noise per frame ([m], [rad]), likelihood widths [m] (depth and occlusion
+    margin, both widened where ``sigma_depth_per_m2`` z^2 exceeds ``sigma_depth``), visible points used,
+    the ICP measurement (its information: the ICP's Gauss-Newton matrix scaled to ``icp_points``
+    independent points with the fit's residual, at least ``icp_noise_floor`` [m], plus the widest
+    noise ``icp_sigma_position`` / ``icp_sigma_rotation`` ([m], [rad]) in every direction; a
+    particle beyond ``icp_gate`` standard deviations gets the gate's weight, so a wrong fit cannot
+    outvote the depth image) and the fraction of particles drawn around it,
     loss threshold (fraction of matching points) and frames before declaring loss; every
-    ``verify_every`` frames the estimate is verified against the whole depth image
+    ``verify_every`` frames (every frame for the first ``probation_frames`` after a start or a
+    re-localization) the estimate is verified against the whole depth image
     (:func:`coopkin.vision.verify.verify`, ``verify_rays`` pixels) and ``verify_frames`` checks in a
     row scoring below ``verify_score`` (the localizer's score scale) call a global localization
     near it: a pose more than ``distinct_mm`` / ``distinct_deg`` away replaces it (a consistent but
     wrong pose: a flip, an offset, a look-alike), the same pose confirms it and lowers the
     rejection threshold to ``confirm_margin`` below the confirmed score (something touching the
     object, such as the gripper's pads, that the verification cannot explain), none declares it
-    lost. The ICP is robust, on at most ``refine_points`` measured points. A score in between and
+    lost unless at least ``keep_match`` of the visible model points still match (then the
+    localization is asked again after the next ``verify_frames`` failing checks). The ICP is robust
+    (a pass within ``refine_coarse``, then within ``refine_distance`` [m]),
+    on at most ``refine_points`` measured points, none of them within ``plane_margin`` +
+    ``plane_margin_per_m2`` z^2 [m] of the support plane (z: the point's depth [m]). A score in between and
     ``confident_score`` runs a global localization every ``recheck_every`` checks: a distinct pose
     found "ok" with a higher score replaces the estimate (a look-alike that fits almost as well)."""
 
@@ -64,12 +73,16 @@ class TrackerParams:
     sigma_position: float = 0.001
     sigma_rotation: float = 0.004
     sigma_depth: float = 0.006
+    sigma_depth_per_m2: float = 0.0025
     occlusion_margin: float = 0.015
     model_points: int = 120
     velocity_gain: float = 0.3
     icp_sigma_position: float = 0.0015
     icp_sigma_rotation: float = 0.01
     icp_inject: float = 0.05
+    icp_points: float = 30.0
+    icp_noise_floor: float = 0.001
+    icp_gate: float = 4.0
     silhouette: bool = True
     weak_ratio: float = 0.15
     search_range: float = 0.008
@@ -77,13 +90,18 @@ class TrackerParams:
     refine: bool = True
     refine_iterations: int = 8
     refine_distance: float = 0.012
+    refine_coarse: float = 0.025
+    plane_margin: float = 0.003
+    plane_margin_per_m2: float = 0.0025
     roi_stride: int = 2
     refine_points: int = 2000
     refine_tolerance: float = 2e-5
     lost_fraction: float = 0.35
+    keep_match: float = 0.6
     lost_frames: int = 3
     max_speed: float = 0.5
     verify_every: int = 3
+    probation_frames: int = 15
     verify_score: float = 0.92
     verify_frames: int = 3
     verify_rays: int = 1500
@@ -107,6 +125,15 @@ class TrackResult(NamedTuple):
     score: float = float("nan")
 
 
+class LocalFix(NamedTuple):
+    """A pose re-acquired near the last one seen (the fields the tracker reads of a localization)."""
+
+    status: str
+    T_camera_object: np.ndarray
+    score: float
+    plane: np.ndarray | None
+
+
 class ParticleTracker:
     """Tracks one :class:`ObjectModel`; call :meth:`update` once per frame. With
     ``use_camera_pose`` False the frames' T_world_camera is not trusted to say which way is up."""
@@ -117,7 +144,8 @@ class ParticleTracker:
         self.localizer = localizer
         self.params = params or TrackerParams()
         self.rng = np.random.default_rng(self.params.seed)
-        self._tree = cKDTree(model.points)
+        self._grid = ClosestPointGrid.build(model.points, max(self.params.refine_distance,
+                                                               self.params.refine_coarse))
         self.R: np.ndarray | None = None
         self.p: np.ndarray | None = None
         self.velocity = np.zeros(3)
@@ -125,6 +153,7 @@ class ParticleTracker:
         self.estimate: np.ndarray | None = None
         self._last_t: float | None = None
         self._last_seen: tuple[np.ndarray, float | None] | None = None
+        self._last_pose: tuple[np.ndarray, float] | None = None
         self._bad = 0
         self.renderer = ModelRenderer(model)
         self.use_camera_pose = use_camera_pose
@@ -161,6 +190,9 @@ class ParticleTracker:
         """Drop the state (used to test recovery); the last pose seen is kept as a search window."""
         if self.estimate is not None:
             self._last_seen = (self.estimate[:3, 3].copy(), self._last_t)
+            # Only a pose in good standing (its last check passed) is worth re-acquiring.
+            good = self._wrong == 0 and np.isfinite(self.score)
+            self._last_pose = (self.estimate.copy(), self.score) if good else None
         self.estimate = None
         self.R = self.p = None
 
@@ -184,46 +216,71 @@ class ParticleTracker:
         return self.model.points[keep]
 
     def _log_likelihood(self, frame: DepthFrame, pts_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-particle log-likelihood and match fraction."""
-        K = frame.intrinsics
-        P = np.swapaxes(self.R @ pts_obj.T, 1, 2) + self.p[:, None, :]
-        z = P[..., 2]
-        u = np.rint(K.fx * P[..., 0] / z + K.cx).astype(int)
-        v = np.rint(K.fy * P[..., 1] / z + K.cy).astype(int)
-        inside = (u >= 0) & (u < K.width) & (v >= 0) & (v < K.height) & (z > 0)
-        zm = np.full(z.shape, np.nan)
-        zm[inside] = frame.depth[v[inside], u[inside]]
-        r = zm - z
-        valid = np.isfinite(r)
-        occluded = valid & (r < -self.params.occlusion_margin)
-        used = valid & ~occluded
-        s = self.params.sigma_depth
-        ll = np.where(used, np.maximum(-0.5 * (r / s) ** 2, LL_MISS), LL_HIDDEN)
-        ll = np.where(inside, ll, LL_MISS)
-        match = (used & (np.abs(r) < 2 * s)).sum(axis=1) / np.maximum(inside.sum(axis=1), 1)
-        return ll.sum(axis=1) / (pts_obj.shape[0] / TEMPERATURE_POINTS), match
-
-    def _refine(self, frame: DepthFrame, T: np.ndarray) -> np.ndarray:
-        """Robust point-to-plane ICP of the measured points near the object (at most
-        ``refine_points`` of them) onto the model, from T."""
+        """Per-particle log-likelihood (tempered) and match fraction."""
         pr = self.params
-        K = frame.intrinsics
-        c = T[:3, 3]
-        rad = self.model.radius + 0.02
-        u, v = K.fx * c[0] / c[2] + K.cx, K.fy * c[1] / c[2] + K.cy
-        half_u, half_v = K.fx * rad / c[2], K.fy * rad / c[2]
-        rows = slice(max(int(v - half_v), 0), min(int(v + half_v) + 1, K.height))
-        cols = slice(max(int(u - half_u), 0), min(int(u + half_u) + 1, K.width))
-        pts = backproject(frame.depth, K, rows, cols, pr.roi_stride)
-        pts = pts[np.linalg.norm(pts - c, axis=1) < rad]
+        # Depth noise grows with depth squared (structured light, stereo): widths scale with it.
+        z = float(np.mean(self.p[:, 2]))
+        scale = max(1.0, pr.sigma_depth_per_m2 * z * z / pr.sigma_depth)
+        ll, match = depth_log_likelihood(frame.depth, frame.intrinsics, self.R, self.p, pts_obj,
+                                         scale * pr.sigma_depth, scale * pr.occlusion_margin, LL_MISS,
+                                         LL_HIDDEN)
+        return ll / (max(pts_obj.shape[0], 1) / TEMPERATURE_POINTS), match
+
+    def _refine(self, frame: DepthFrame, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Robust point-to-plane ICP of the measured points near the object (at most
+        ``refine_points`` of them) onto the model, from T: the fitted T_camera_object and its
+        information (see :class:`TrackerParams`)."""
+        pr = self.params
+        widest = np.diag(np.r_[np.full(3, pr.icp_sigma_rotation**-2), np.full(3, pr.icp_sigma_position**-2)])
+        if T[2, 3] <= 0:
+            return T, widest
+        pts = roi_points(frame.depth, frame.intrinsics, T[:3, 3], self.model.radius + 0.02, pr.roi_stride)
+        if self.plane is not None and pts.shape[0]:
+            # The support plane's own points (within its noise, which grows with depth squared)
+            # would be matched to the faces standing on it and pull the fit along them.
+            margin = pr.plane_margin + pr.plane_margin_per_m2 * pts[:, 2] ** 2
+            pts = pts[pts @ self.plane[:3] + self.plane[3] > margin]
         if pts.shape[0] < 30:
-            return T
+            return T, widest
         if pts.shape[0] > pr.refine_points:
             pts = pts[self.rng.choice(pts.shape[0], pr.refine_points, replace=False)]
-        T_object_camera = icp_point_to_plane(pts, self.model.points, self.model.normals, transform_inverse(T),
-                                             (pr.refine_distance,), pr.refine_iterations, self._tree,
-                                             tukey=pr.refine_distance / 2, tol=pr.refine_tolerance)
-        return transform_inverse(T_object_camera)
+        m = self.model
+        T_oc = transform_inverse(T)
+        if pr.refine_coarse > pr.refine_distance:
+            T_oc = icp_grid(pts, self._grid, m.points, m.normals, T_oc, pr.refine_coarse,
+                            pr.refine_iterations, pr.refine_coarse / 2, pr.refine_tolerance).T_object_camera
+        fit = icp_grid(pts, self._grid, m.points, m.normals, T_oc, pr.refine_distance,
+                       pr.refine_iterations, pr.refine_distance / 2, pr.refine_tolerance)
+        if not fit.weight > 0:
+            return T, widest
+        noise2 = max(fit.residual_ms, pr.icp_noise_floor**2)
+        info = widest + fit.hessian * (pr.icp_points / fit.weight) / noise2
+        return transform_inverse(fit.T_object_camera), info
+
+    def _icp_measurement(self, T_meas: np.ndarray, info: np.ndarray) -> np.ndarray:
+        """Draw ``icp_inject`` of the particles from the ICP measurement T_meas (T_camera_object,
+        one exactly at it) and return every particle's gated Gaussian log-likelihood under it;
+        ``info`` is the measurement's information for a step (rotation vector, translation) applied
+        on the left of T_object_camera."""
+        pr = self.params
+        n = pr.particles
+        R_m, p_m = T_meas[:3, :3], T_meas[:3, 3]
+        k = max(1, round(pr.icp_inject * n))
+        idx = self.rng.choice(n, size=k, replace=False)
+        L = np.linalg.cholesky(np.linalg.inv(info))
+        d = np.vstack([np.zeros((1, 6)), self.rng.normal(size=(k - 1, 6)) @ L.T])
+        # T_object_camera of a drawn particle = [exp(d_rot), d_t] T_object_camera(meas); inverted.
+        R_step = so3_exp(d[:, :3])
+        R_oc = R_step @ R_m.T
+        self.R[idx] = np.swapaxes(R_oc, 1, 2)
+        t_oc = -(R_step @ (R_m.T @ p_m)) + d[:, 3:]
+        self.p[idx] = -np.einsum("kji,kj->ki", R_oc, t_oc)
+        # Each particle's step from the measurement: D = T_object_camera(particle) T_camera_object(meas).
+        D_R = np.swapaxes(self.R, 1, 2) @ R_m
+        D_t = np.einsum("kji,kj->ki", self.R, p_m - self.p)
+        delta = np.hstack([so3_log(D_R), D_t])
+        m2 = np.einsum("ki,ij,kj->k", delta, info, delta)
+        return np.logaddexp(-0.5 * m2, -0.5 * pr.icp_gate**2)
 
     def _silhouette_search(self, frame: DepthFrame, T: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """Along the translation the visible surfaces do not constrain (e.g. sliding along a face
@@ -265,7 +322,7 @@ class ParticleTracker:
             self._declare_lost()
             return TrackResult("lost", None, 0.0, time.perf_counter() - t0)
         if self.lost:
-            loc = self._relocalize(frame)
+            loc = self._local_fix(frame) or self._relocalize(frame)
             if loc.status != "ok":
                 return TrackResult("lost", None, 0.0, time.perf_counter() - t0, loc.score)
             self.initialize(loc.T_camera_object, frame.t, getattr(loc, "plane", None))
@@ -280,22 +337,15 @@ class ParticleTracker:
         ll_icp = np.zeros(n)
         pts = self._visible_points(self.estimate)
         if pr.refine:
-            # ICP (and the silhouette search) from the predicted mean is a measurement of the
+            # ICP (and the silhouette search) from the predicted estimate is a measurement of the
             # filter: it weights the particles and proposes some of them; it does not replace them.
             T_prior = np.eye(4)
-            T_prior[:3, :3] = mean_rotation(self.R, np.full(n, 1.0 / n))
-            T_prior[:3, 3] = self.p.mean(axis=0)
-            T_meas = self._refine(frame, T_prior)
+            T_prior[:3, :3] = rotvec_to_matrix(self.rate * dt) @ self.estimate[:3, :3]
+            T_prior[:3, 3] = self.estimate[:3, 3] + self.velocity * dt
+            T_meas, info = self._refine(frame, T_prior)
             if pr.silhouette:
                 T_meas = self._silhouette_search(frame, T_meas, pts)
-            k = max(1, round(pr.icp_inject * n))
-            idx = self.rng.choice(n, size=k, replace=False)
-            noise = np.vstack([np.zeros((1, 6)), self.rng.normal(size=(k - 1, 6))])
-            self.p[idx] = T_meas[:3, 3] + noise[:, :3] * pr.icp_sigma_position
-            self.R[idx] = so3_exp(noise[:, 3:] * pr.icp_sigma_rotation) @ T_meas[:3, :3]
-            dp = np.linalg.norm(self.p - T_meas[:3, 3], axis=1) / pr.icp_sigma_position
-            dr = rotation_angles(np.swapaxes(self.R, 1, 2) @ T_meas[:3, :3])
-            ll_icp = -0.5 * (dp**2 + (dr / pr.icp_sigma_rotation) ** 2)
+            ll_icp = self._icp_measurement(T_meas, info)
         ll, match = self._log_likelihood(frame, pts)
         ll = ll + ll_icp
         w = np.exp(ll - ll.max())
@@ -314,7 +364,8 @@ class ParticleTracker:
         self._last_t = frame.t
         self._bad = self._bad + 1 if best_match < pr.lost_fraction else 0
         self._frames += 1
-        if pr.verify_every > 0 and self._frames % pr.verify_every == 0:
+        if pr.verify_every > 0 and (self._frames <= pr.probation_frames
+                                    or self._frames % pr.verify_every == 0):
             better = self._check(frame)
             if better is not None:
                 self.initialize(better.T_camera_object, frame.t, better.plane)
@@ -336,6 +387,8 @@ class ParticleTracker:
             if loc.status == "ok":
                 self._wrong = 0
                 self._reject_below = min(pr.verify_score, self.score - pr.confirm_margin)
+            elif best_match >= pr.keep_match:
+                self._wrong = 0  # nothing better found and the model still matches: asked again later
             else:
                 self._bad = pr.lost_frames
         if self._bad >= pr.lost_frames:
@@ -353,9 +406,7 @@ class ParticleTracker:
     def _check(self, frame: DepthFrame):
         """Verify the estimate against the whole depth image (support plane found once); in doubt,
         return a better global localization if there is one."""
-        if self.plane is None:
-            pcd = to_o3d(backproject(frame.depth, frame.intrinsics, stride=4)).voxel_down_sample(0.01)
-            self.plane = support_plane(pcd, 0.015, self._up(frame))[0]
+        self._find_plane(frame)
         v = verify(self.renderer, frame.depth, frame.intrinsics, self.estimate, self.plane,
                    self.params.verify_rays)
         self.score = v.score
@@ -371,6 +422,27 @@ class ParticleTracker:
         if loc.status == "ok" and loc.score > v.score and self._distinct(loc.T_camera_object, self.estimate):
             return loc
         return None
+
+    def _find_plane(self, frame: DepthFrame) -> None:
+        """Find the support plane in ``frame`` unless it is known."""
+        if self.plane is None:
+            pcd = to_o3d(backproject(frame.depth, frame.intrinsics, stride=4)).voxel_down_sample(0.01)
+            self.plane = support_plane(pcd, 0.015, self._up(frame))[0]
+
+    def _local_fix(self, frame: DepthFrame) -> LocalFix | None:
+        """The cheap hypothesis tried before a global localization once the object is lost: the
+        last pose seen while its checks passed, refined by ICP on this frame, if the whole depth
+        image verifies it as well as it did then (score at least ``verify_score``, or
+        ``confirm_margin`` below its last score when that was lower: far or touched objects)."""
+        if self._last_pose is None:
+            return None
+        T_last, last_score = self._last_pose
+        pr = self.params
+        self._find_plane(frame)
+        T, _ = self._refine(frame, T_last)
+        v = verify(self.renderer, frame.depth, frame.intrinsics, T, self.plane, pr.verify_rays)
+        ok = v.score >= min(pr.verify_score, last_score - pr.confirm_margin)
+        return LocalFix("ok", T, v.score, self.plane) if ok else None
 
     def _relocalize(self, frame: DepthFrame):
         """Global localization, first inside a window around where the object was last seen (it can
