@@ -1,16 +1,18 @@
 """The camera in the loop of `coopkin run`, before any motion, over seeds: the document's cell, the
-camera from arm1's hand-eye routine, the box set down a seeded offset from the cell's position and
-localized; the error of the pose the grasp is planned from against the truth, and the expected error.
+camera from arm1's hand-eye routine, the box set down a seeded offset and yaw from the cell's pose
+and localized; the error of the planar pose the grasp is planned from (x, y, yaw) against the
+truth, and the expected error.
 
-    python benchmarks/bench_camera_loop.py --seed0 100 --seeds 4 --out calib.json   # calibration seeds
-    python benchmarks/bench_camera_loop.py --seed0 100 --seeds 12 --given-camera --out loc.json
-    python benchmarks/bench_camera_loop.py --fit calib.json loc.json   # the term that covers them
-    python benchmarks/bench_camera_loop.py --seed0 0 --seeds 3 --out report.json    # reporting seeds
+    python benchmarks/bench_camera_loop.py --seed0 100 --seeds 20 --out calib.json   # calibration seeds
+    python benchmarks/bench_camera_loop.py --seed0 100 --seeds 20 --given-camera --out loc.json
+    python benchmarks/bench_camera_loop.py --fit calib.json loc.json   # the model's constants
+    python benchmarks/bench_camera_loop.py --seed0 0 --seeds 10 --out report.json    # reporting seeds
 
 --given-camera gives the localization the true camera pose (the cell's camera without hand-eye):
 its error is the localization's alone. --fit prints the expected-error model's constants
-(coopkin.vision.pipeline.CELL_ERROR_MODEL): the localization term and the scales of the hand-eye's
-predicted error with which the expected error covers the true error on every seed of the files.
+(coopkin.vision.pipeline.CELL_ERROR_MODEL): the localization term and the scales of the camera's
+propagated error with which the expected error covers the true error on every seed of the files.
+A run over seeds prints how often the expected error covers the true one (its coverage).
 """
 
 from __future__ import annotations
@@ -40,30 +42,25 @@ def one(seed: int, given_camera: bool = False) -> dict:
     return {"seed": seed, **grasp_scores(p)}
 
 
-def _camera_terms(r: dict) -> tuple[float, float]:
-    """The hand-eye's predicted error at the object [mm] (its own plus the lever of its rotation
-    error over the distance) and [deg]; zero for a given camera."""
-    he = r.get("handeye")
-    if he is None:
-        return 0.0, 0.0
-    lever = 1e3 * r["localization"]["distance_m"] * np.radians(he["predicted_error_deg"])
-    return float(np.hypot(he["predicted_error_mm"], lever)), float(he["predicted_error_deg"])
-
-
 def fit(rows: list[dict]) -> tuple[float, float, float, float]:
     """(L_mm, L_deg, K_mm, K_deg): the localization term, the largest error of the rows with a given
-    camera (the localization's alone), and the smallest scales of the hand-eye's predicted error
-    with which sqrt(L^2 + (K * predicted)^2) covers the true error of every hand-eye row."""
+    camera (the localization's alone), and the smallest scales of the camera's propagated error
+    (``handeye.object_sigma_mm``, ``_deg``) with which sqrt(L^2 + (K sigma)^2) covers the true
+    error of every hand-eye row."""
     ok = [r for r in rows if "grasp_pose_error_mm" in r]
     given = [r for r in ok if "handeye" not in r]
+    if not given or len(given) == len(ok):
+        raise SystemExit("--fit needs rows with a given camera and rows with hand-eye")
     L_mm = max(r["grasp_pose_error_mm"] for r in given)
     L_deg = max(r["grasp_pose_error_deg"] for r in given)
     K_mm = K_deg = 0.0
     for r in ok:
         if "handeye" in r:
-            cam_mm, cam_deg = _camera_terms(r)
-            K_mm = max(K_mm, np.sqrt(max(0.0, r["grasp_pose_error_mm"] ** 2 - L_mm**2)) / cam_mm)
-            K_deg = max(K_deg, np.sqrt(max(0.0, r["grasp_pose_error_deg"] ** 2 - L_deg**2)) / cam_deg)
+            he = r["handeye"]
+            cam_mm = np.sqrt(max(0.0, r["grasp_pose_error_mm"] ** 2 - L_mm**2))
+            cam_deg = np.sqrt(max(0.0, r["grasp_pose_error_deg"] ** 2 - L_deg**2))
+            K_mm = max(K_mm, cam_mm / he["object_sigma_mm"])
+            K_deg = max(K_deg, cam_deg / he["object_sigma_deg"])
     return float(L_mm), float(L_deg), float(K_mm), float(K_deg)
 
 
@@ -90,8 +87,14 @@ def main() -> None:
     ok = [r for r in rows if "grasp_pose_error_mm" in r]
     covered = sum(r["grasp_pose_error_mm"] <= r["grasp_expected_error_mm"]
                   and r["grasp_pose_error_deg"] <= r["grasp_expected_error_deg"] for r in ok)
-    print(f"{len(ok)} of {len(rows)} localized; expected error covers the true error on {covered}; grasp "
-          f"error max {max((r['grasp_pose_error_mm'] for r in ok), default=float('nan')):.2f} mm")
+    accepted = [r for r in ok if r["grasp_expected_error_mm"] <= 3.0 and r["grasp_expected_error_deg"] <= 1.0]
+    e = np.array([[r[f"grasp_{k}"] for k in ("pose_error_mm", "pose_error_deg", "expected_error_mm")]
+                  for r in ok])
+    print(f"{len(ok)} of {len(rows)} localized; expected error covers the true error on {covered} "
+          f"(coverage {covered / max(len(ok), 1):.0%}); {len(accepted)} within the 3 mm / 1 deg grasp "
+          f"tolerance (accepted); grasp error median / max {np.median(e[:, 0]):.2f} / "
+          f"{e[:, 0].max():.2f} mm, "
+          f"{np.median(e[:, 1]):.3f} / {e[:, 1].max():.3f} deg; expected median {np.median(e[:, 2]):.2f} mm")
 
 
 if __name__ == "__main__":

@@ -1,10 +1,13 @@
-"""The tracked two-arm carry, recorded once and replayed through the tracker.
+"""The camera-in-the-loop carry of `coopkin run`, recorded once and replayed through the tracker.
 
-``--record DIR`` runs ``experiments.tracking.track_carry`` on the document's cell (forced loss at
-12 s) and keeps every depth frame it fed the tracker, the first frame and the true box poses
-(scoring only); ``--replay DIR`` feeds the same frames to a fresh tracker (params
-from ``--params JSON``) with the same forced loss and prints the carry's tracking figures, so a
-tracker change is measured on the carry's frames in a minute instead of a 20-minute run.
+``--record DIR`` runs the main job's tracked carry on the document's cell (``--seed``, default 0):
+the camera pose from arm1's hand-eye routine, the box localized before any motion, the grasp
+planned from that estimate, the particle filter started from it (forced loss at 12 s), the arms'
+pixels blanked by the self-filter. It keeps every depth frame the tracker was fed (as fed: filtered
+and labelled with the estimated camera pose), the tracker's start pose and the true box poses
+(scoring only). ``--replay DIR`` feeds the same frames to a fresh tracker (params from
+``--params JSON``) with the same forced loss and prints the carry's tracking figures, so a tracker
+change is measured on the carry's frames in a minute instead of a full run.
 
     python benchmarks/bench_carry_tracking.py --record /tmp/carry_frames
     python benchmarks/bench_carry_tracking.py --replay /tmp/carry_frames [--params '{"particles": 1}']
@@ -20,47 +23,48 @@ from pathlib import Path
 import numpy as np
 
 from coopkin.cell.shipped import document_cell
-from coopkin.cell.world import build as build_cell
 from coopkin.experiments import tracking
+from coopkin.experiments.camera_loop import CameraLoop, perceive
+from coopkin.experiments.dual_arm import carry
 from coopkin.vision import tracker as tracker_module
 from coopkin.vision.camera import DepthFrame
-from coopkin.vision.localize import Localizer
 from coopkin.vision.model import box_model
 from coopkin.vision.tracker import ParticleTracker, TrackerParams
+from coopkin.vision.verified import VerifiedLocalizer
 
 T_LOSS = 12.0
 
 
-def record(out: Path) -> dict:
-    """Run the tracked carry and keep its frames."""
-    frames = []
+def record(out: Path, seed: int) -> dict:
+    """Run the camera-in-the-loop carry and keep the frames its tracker was fed."""
+    frames, fed = [], {}
     update = tracker_module.ParticleTracker.update
 
     def keep(self, frame):
         frames.append((frame.t, frame.depth.astype(np.float32)))
+        fed.setdefault("intrinsics", frame.intrinsics)
+        fed.setdefault("T_world_camera", frame.T_world_camera)
         return update(self, frame)
 
-    first_localization = tracking.initial_localization
-    first: dict = {}
-
-    def keep_first(cam, loc):
-        frame, res = first_localization(cam, loc)
-        first.update(t=frame.t, depth=frame.depth.astype(np.float32), T_world_camera=frame.T_world_camera,
-                     intrinsics=frame.intrinsics)
-        return frame, res
-
+    perception = perceive(document_cell(), seed)
+    loop = CameraLoop(perception, seed, t_loss=T_LOSS)
     tracker_module.ParticleTracker.update = keep
-    tracking.initial_localization = keep_first
     try:
-        metrics, log = tracking.track_carry(None, t_loss=T_LOSS, cell=document_cell())
+        m = carry(perception.plan, out / "carry", figures=False, mcap=False, truth=perception.truth,
+                  camera=loop, seed=seed)
     finally:
         tracker_module.ParticleTracker.update = update
-        tracking.initial_localization = first_localization
-    out.mkdir(parents=True, exist_ok=True)
+    log = loop.tap.log
+    T_wc = perception.T_world_camera
     np.savez(out / "frames.npz", t=np.array([f[0] for f in frames]), depth=np.stack([f[1] for f in frames]),
              truth=np.stack(log.true))
+    assert np.array_equal(fed["T_world_camera"], T_wc)  # the frames carry the estimated camera pose
+    first = {"T_world_camera": T_wc, "intrinsics": fed["intrinsics"],
+             "T_camera_object": np.linalg.inv(T_wc) @ perception.estimate.T_world_object}
     (out / "first.pkl").write_bytes(pickle.dumps(first))
-    return {k: v for k, v in metrics.items() if not isinstance(v, dict)}
+    return {"seed": seed, "grasp_pose_error_mm": m["grasp_pose_error_mm"],
+            "grasp_pose_error_deg": m["grasp_pose_error_deg"],
+            **{k: v for k, v in m["tracking"].items() if not isinstance(v, dict)}}
 
 
 def replay(src: Path, params: dict) -> dict:
@@ -68,13 +72,9 @@ def replay(src: Path, params: dict) -> dict:
     z = np.load(src / "frames.npz")
     first = pickle.loads((src / "first.pkl").read_bytes())
     K, T_wc = first["intrinsics"], first["T_world_camera"]
-    obj = box_model(build_cell(document_cell()).scene.box.size)
-    loc = Localizer(obj)
-    trk = ParticleTracker(obj, loc, TrackerParams(**params))
-    res = loc.localize(DepthFrame(first["t"], first["depth"], K, T_wc))
-    if res.status != "ok":
-        raise SystemExit(f"the first frame's localization failed: {res.status}")
-    trk.initialize(res.T_camera_object, 0.0)
+    obj = box_model(document_cell().object.size)
+    trk = ParticleTracker(obj, VerifiedLocalizer(obj), TrackerParams(**params))
+    trk.initialize(first["T_camera_object"], 0.0)
     log = tracking.TrackLog()
     forced = False
     for t, depth, truth in zip(z["t"], z["depth"], z["truth"], strict=True):
@@ -97,13 +97,16 @@ def main() -> None:
     mode.add_argument("--record", type=Path, help="run the tracked carry and keep its frames here")
     mode.add_argument("--replay", type=Path, help="replay the frames kept here")
     ap.add_argument("--params", default="{}", help="TrackerParams fields as JSON (replay only)")
+    ap.add_argument("--seed", type=int, default=None, help="the run's seed (record only; default 0)")
     a = ap.parse_args()
     tracking.one_core()
     if a.record is not None:
         if a.params != "{}":
             ap.error("--params applies to --replay only")
-        print(json.dumps(record(a.record), indent=1))
+        print(json.dumps(record(a.record, 0 if a.seed is None else a.seed), indent=1))
         return
+    if a.seed is not None:
+        ap.error("--seed applies to --record only")
     try:
         params = json.loads(a.params)
         TrackerParams(**params)

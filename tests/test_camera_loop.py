@@ -45,6 +45,11 @@ def test_the_grasp_is_planned_from_the_camera_and_scored_against_the_truth(seen)
     assert m["grasp_pose_error_mm"] == pytest.approx(1e3 * np.linalg.norm(planned - true), abs=0.005)
     assert m["grasp_pose_error_mm"] <= 3.0 and m["grasp_pose_error_deg"] <= 1.0
     assert p["grasp_expected_error_mm"] <= 3.0 and p["localization"]["status"] == "ok"
+    # The box was set down turned; the grasp is planned with the yaw the camera saw, not the file's 0.
+    assert abs(p["true_object_yaw_deg"]) > 0.5
+    assert abs(p["planned_object_yaw_deg"] - p["true_object_yaw_deg"]) <= m["grasp_pose_error_deg"] + 1e-9
+    q = msgs["/object/pose/desired"][0][1].pose.orientation
+    assert np.degrees(2 * np.arctan2(q.z, q.w)) == pytest.approx(p["planned_object_yaw_deg"], abs=1e-3)
     desired = msgs["/object/pose/desired"][0][1].pose.position
     assert [desired.x, desired.y] == pytest.approx(planned.tolist(), abs=1e-6)  # metrics: 6 digits
     assert not m["dropped"] and not m["stopped"]
@@ -97,14 +102,14 @@ def test_viewer_shows_the_camera_frustum_and_cloud_of_a_real_log(browser, seen):
 def test_a_box_seen_face_on_is_centred_between_the_edges_the_camera_sees():
     from coopkin.cell.shipped import document_cell
     from coopkin.experiments.camera_loop import _parked_frame, true_scene
-    from coopkin.spatial import make_transform
+    from coopkin.spatial import make_transform, rot_z
     from coopkin.vision.pipeline import centre_unseen_axes
 
     cell = document_cell()
     truth = true_scene(cell, 3)
     T_wc = cell.camera.T_world_camera
     frame = _parked_frame(truth, T_wc, 3)
-    T_true = np.linalg.inv(T_wc) @ make_transform(p=truth.box_start())
+    T_true = np.linalg.inv(T_wc) @ make_transform(rot_z(truth.box_yaw), truth.box_start())
     size, up = np.asarray(cell.object.size), T_wc[2, :3]
     for slid in (0.004, -0.006):  # along the box's x: both side faces edge-on to the camera
         T = T_true @ make_transform(p=[slid, 0.0, 0.0])
@@ -112,7 +117,7 @@ def test_a_box_seen_face_on_is_centred_between_the_edges_the_camera_sees():
         assert np.linalg.norm(out[:3, 3] - T_true[:3, 3]) < 0.001
     T = T_true @ make_transform(p=[0.0, 0.004, 0.0])  # along y the front face is seen: left alone
     moved = T[:3, :3].T @ (centre_unseen_axes(T, frame, size, up)[:3, 3] - T[:3, 3])
-    assert moved[1] == moved[2] == 0.0 and abs(moved[0]) < 0.001
+    assert moved[1:] == pytest.approx([0.0, 0.0], abs=1e-12) and abs(moved[0]) < 0.001
 
 
 def test_uncertain_estimate_is_refused_before_any_motion(tmp_path):
@@ -122,7 +127,58 @@ def test_uncertain_estimate_is_refused_before_any_motion(tmp_path):
     (tmp_path / "cell.toml").write_text(cell)
     res = coopkin("run", "--cell", "cell.toml", "--out", "out", cwd=tmp_path)
     assert res.returncode == 2, res.stderr[-3000:]
-    assert "hand-eye calibration of the camera with arm1 (20 views)" in res.stderr
+    assert "hand-eye calibration of the camera with arm1 (40 views)" in res.stderr
     assert "exceeds the grasp tolerance 0.5 mm / 1.0 deg" in res.stderr
     assert "score" in res.stderr and "best rival" in res.stderr and "visible coverage" in res.stderr
     assert not (tmp_path / "out" / "carry").exists()  # nothing ran
+
+
+def test_run_with_the_camera_honours_its_seed(tmp_path):
+    from coopkin.cell.load import load_cell
+    from coopkin.experiments.camera_loop import true_scene
+
+    (tmp_path / "cell.toml").write_text(GIVEN_CAMERA)
+    res = coopkin("run", "--cell", "cell.toml", "--seed", "4", "--out", "out", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    truth = true_scene(load_cell(tmp_path / "cell.toml"), 4)
+    assert m["seed"] == 4 and m["perception"]["true_object_xy_m"] == pytest.approx(truth.box_xy, abs=1e-6)
+    assert truth.box_xy != true_scene(load_cell(tmp_path / "cell.toml"), 0).box_xy
+    assert m["perception"]["grasp_pose_error_mm"] <= 3.0 and not m["carry"]["dropped"]
+    res = coopkin("run", "--seed", "-1", "--out", "out2", cwd=tmp_path)
+    assert res.returncode == 2 and "--seed must be >= 0, got -1" in res.stderr
+
+
+def test_camera_error_reaches_the_object_through_its_lever_and_the_unseen_base_turn():
+    from coopkin.spatial import make_transform, rot_z
+    from coopkin.vision.pipeline import CameraEstimate, camera_sigma
+
+    # Camera at the origin looking along world +y (its z), 0.1 deg RMS turn about its own x only.
+    T_wc = make_transform(np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]]), [0.0, 0.0, 0.0])
+    cov = np.zeros((6, 6))
+    cov[0, 0] = np.radians(0.1) ** 2
+    cam = CameraEstimate(T_wc, 0.0, 0.1, None, cov)
+    mm, deg = camera_sigma(np.array([0.0, 1.5, 0.0]), cam)  # 1.5 m ahead: the turn moves it vertically
+    assert mm == pytest.approx(0.0, abs=1e-9) and deg == pytest.approx(0.0, abs=1e-9)
+    S_p, _ = cam.object_covariance(np.array([0.0, 1.5, 0.0]))
+    assert 1e3 * np.sqrt(S_p[2, 2]) == pytest.approx(1.5e3 * np.radians(0.1), rel=1e-9)
+    # The calibrating arm's unseen first-joint offset turns everything about its base's axis.
+    base = make_transform(rot_z(np.pi), [-0.75, 0.0, 0.2])
+    cam = CameraEstimate(T_wc, 0.0, 0.0, None, np.zeros((6, 6)), base, (0.001, np.radians(0.1)))
+    mm, deg = camera_sigma(np.array([0.0, 0.0, 0.1]), cam)
+    assert mm == pytest.approx(0.75e3 * np.radians(0.1), rel=1e-9) and deg == pytest.approx(0.1, rel=1e-9)
+
+
+def test_the_grasp_yaw_is_the_symmetric_equivalent_nearest_the_cell_faces():
+    from coopkin.experiments.camera_loop import planar_pose
+    from coopkin.spatial import make_transform, rot_x, rot_z
+    from coopkin.vision.model import box_model
+
+    cube, flat = box_model((0.2, 0.2, 0.2)), box_model((0.3, 0.15, 0.1))
+    T = make_transform(rot_z(np.radians(92.0)) @ rot_x(np.radians(90.3)), [0.1, -0.2, 0.1])
+    x, y, yaw = planar_pose(T, cube.symmetries, 0.0)  # a cube seen with another face up, turned 92 deg
+    assert (x, y) == (0.1, -0.2) and np.degrees(yaw) == pytest.approx(2.0, abs=0.05)
+    _, _, yaw = planar_pose(make_transform(rot_z(np.radians(178.0))), flat.symmetries, 0.0)
+    assert np.degrees(yaw) == pytest.approx(-2.0, abs=1e-6)
+    _, _, yaw = planar_pose(make_transform(rot_z(np.radians(88.0))), flat.symmetries, 0.0)  # not a cube
+    assert np.degrees(yaw) == pytest.approx(88.0, abs=1e-6)

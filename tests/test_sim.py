@@ -26,6 +26,21 @@ def test_mujoco_tool_frame_equals_dh_forward_kinematics(name):
         assert np.abs(T_sim - T_dh).max() < 1e-6
 
 
+def test_mujoco_arm_follows_perturbed_dh_including_joint_offsets():
+    """An arm as built (DH lengths, twists and joint offsets all off, as the hand-eye routine's
+    simulated arm is) is simulated with the same kinematics its DH table gives."""
+    from coopkin.vision.handeye_sim import perturbed_arm
+
+    model = perturbed_arm(preset("ur5"), (0.001, np.radians(0.1)), np.random.default_rng(3))
+    assert np.abs(model.theta_offset).max() > np.radians(0.01)
+    world = SimWorld(single_arm_spec(model))
+    arm = SimArm(world, model)
+    for _ in range(20):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        arm.set_configuration(q)
+        assert np.abs(arm.read_state().T_base_tcp - forward_kinematics(model, q)).max() < 1e-6
+
+
 def test_model_compiles_steps_without_warnings_and_has_published_masses():
     m = ur5_document()
     arm = make_sim_arm(m, start_configuration(m))

@@ -182,7 +182,7 @@ def _path(t: _Table) -> PathCell:
 def _camera(t: _Table, arms: tuple[ArmCell, ...]) -> CameraCell:
     handeye = t.flag("handeye", False)
     arm = t.text("handeye_arm") if "handeye_arm" in t.data else ""
-    views = t.number("handeye_views", 20, minimum=3)
+    views = t.number("handeye_views", 40, minimum=3)
     if not handeye and {"handeye_arm", "handeye_views"} & set(t.data):
         key = "handeye_arm" if "handeye_arm" in t.data else "handeye_views"
         raise t.error(key, "applies only with handeye = true")

@@ -40,7 +40,9 @@ class ArmCell:
 @dataclass(frozen=True)
 class ObjectCell:
     """The carried object: box edge lengths (the mesh's bounding box when ``mesh`` is set), mass,
-    friction, start position of its centre on the table (x, y) and the support under it."""
+    friction, start position of its centre on the table (x, y), its start yaw about the vertical
+    [rad] (0 in cell files; the camera in the loop plans with the yaw it measured) and the support
+    under it."""
 
     size: tuple[float, float, float] = (0.20, 0.20, 0.20)
     mass: float = 0.5
@@ -48,6 +50,7 @@ class ObjectCell:
     mesh: Path | None = None
     xy: tuple[float, float] = (0.0, 0.0)
     support_height: float = 0.0
+    yaw: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -100,7 +103,7 @@ class CameraCell:
     T_world_camera: np.ndarray | None = None
     handeye: bool = False
     handeye_arm: str = ""
-    handeye_views: int = 20
+    handeye_views: int = 40
 
 
 @dataclass(frozen=True)

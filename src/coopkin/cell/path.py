@@ -9,6 +9,7 @@ import numpy as np
 
 from ..blend import blend_phases, limits_for_path
 from ..errors import ConfigError
+from ..spatial import make_transform, rot_z
 from ..trajectory import Chain, Hold, Lift, LiftLineArc, MinJerk, Trajectory
 from ..waypoints import WaypointPath
 from .model import Cell
@@ -26,6 +27,11 @@ def box_start(cell: Cell) -> np.ndarray:
     """Object centre at rest [m]: on the table or on its support."""
     o = cell.object
     return np.array([*o.xy, o.support_height + o.size[2] / 2])
+
+
+def object_start(cell: Cell) -> np.ndarray:
+    """T_world_object at rest: :func:`box_start`, turned by the object's yaw."""
+    return make_transform(rot_z(cell.object.yaw), box_start(cell))
 
 
 def _waypoints(cell: Cell, p1: np.ndarray, R: np.ndarray) -> Trajectory:
@@ -49,7 +55,7 @@ def _waypoints(cell: Cell, p1: np.ndarray, R: np.ndarray) -> Trajectory:
 def object_phases(cell: Cell) -> list[tuple[str, Trajectory]]:
     """Lift-off, carry and place of the cell's object, in world coordinates."""
     p0 = box_start(cell)
-    R = np.eye(3)
+    R = rot_z(cell.object.yaw)
     lift_off = MinJerk(p0, p0 + [0, 0, LIFTOFF], R, LIFTOFF_TIME)
     p1 = p0 + [0, 0, LIFTOFF]
     path = cell.path

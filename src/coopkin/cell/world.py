@@ -24,11 +24,10 @@ from ..robots.latency import LatencyModel
 from ..robots.sim import SimWorld, sim_arms
 from ..sim.contacts import ContactForces
 from ..sim.scene import ArmMount, BoxSpec, PadSpec, SceneSpec, scene_spec
-from ..spatial import make_transform
 from ..team import Member, Team
 from ..trajectory import Trajectory
 from .model import Cell
-from .path import box_start, object_phases
+from .path import object_phases, object_start
 
 #: Seed that picks the elbow-up, wrist-out IK branch at each arm's ready pose [rad].
 Q_SEED = np.array([-0.3, -0.9, 1.6, -0.8, 1.2, 1.6])
@@ -69,7 +68,8 @@ def scene_of(cell: Cell, models: list[ArmModel], pad: PadSpec | None = None) -> 
     except ConfigError as exc:
         raise cell.error("object", str(exc)) from None
     mounts = tuple(ArmMount(a.name, a.T_world_base, m) for a, m in zip(cell.arms, models, strict=True))
-    return SceneSpec(mounts=mounts, box=box, pad=pad or PadSpec(), box_xy=o.xy, riser_height=o.support_height,
+    return SceneSpec(mounts=mounts, box=box, pad=pad or PadSpec(), box_xy=o.xy, box_yaw=o.yaw,
+                     riser_height=o.support_height,
                      T_world_camera=cell.camera.T_world_camera)
 
 
@@ -123,7 +123,7 @@ def plan(cell: Cell, team: Team, params: GraspParams, forces=None, observe=None
          ) -> tuple[CarryRunner, list, np.ndarray, list[np.ndarray]]:
     """Runner, phases, start pose and each arm's start configuration, every path checked."""
     runner = CarryRunner(team, params, forces or (lambda: [0.0] * len(team.members)), observe)
-    T0 = make_transform(p=box_start(cell))
+    T0 = object_start(cell)
     try:
         q0 = runner.start_configurations(T0, [Q_SEED] * len(team.members))
     except UnreachableError as exc:

@@ -18,6 +18,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_cell(parser)
     parser.add_argument("--no-camera", action="store_true",
                         help="skip the carry tracked by the simulated depth camera")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of the run's randomness: the force sensors' noise and, with the camera, "
+                             "the box's placement, the hand-eye views, the encoder/DH errors and the depth "
+                             "noise (default 0; recorded in metrics.json)")
     parser.add_argument("--view", action="store_true",
                         help="show the carries live in the browser (paced to --view-speed), then replay "
                              "runs/carry/run.mcap until Ctrl-C")
@@ -31,6 +35,8 @@ def main(args: argparse.Namespace) -> int:
     from ..kinematics.presets import preset
 
     only_with(args, args.view, "with --view", "view_speed", "host", "port", "allow_non_loopback")
+    if args.seed < 0:
+        refuse(f"--seed must be >= 0, got {args.seed}")
     cell = cell_of(args)
     live = None
     if args.view:
@@ -42,7 +48,7 @@ def main(args: argparse.Namespace) -> int:
         live = LiveView(**server_options(args), speed=speed, T_world_camera=cell.camera.T_world_camera)
     try:
         results = main_job.run(preset(args.arm) if args.arm is not None else None, args.out,
-                               with_camera=not args.no_camera, view=live, cell=cell)
+                               with_camera=not args.no_camera, view=live, cell=cell, seed=args.seed)
         if live is not None:
             _replay(args.out / "run.mcap", live)
     finally:

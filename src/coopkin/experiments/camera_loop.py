@@ -2,7 +2,8 @@
 hand-eye routine (or the pose the cell gives), the box found by verified global localization in a
 depth frame of the simulated cell, the grasp and the carry planned from that estimate, the particle
 filter tracking the box during the carry. The box is set down a seeded few millimetres away from
-where the cell file says, so a plan from the file would miss what the camera sees.
+where the cell file says and turned by a seeded few degrees, so a plan from the file would miss
+what the camera sees; the grasp is planned from the estimated position and yaw.
 
 Ground truth (the simulator's box and camera poses) only scores: it renders the frames and is
 compared with the estimates afterwards; nothing the planner, the controller or the tracker reads
@@ -18,10 +19,10 @@ import mujoco
 import numpy as np
 
 from ..cell import Cell
-from ..cell.path import box_start
+from ..cell.path import box_start, object_start
 from ..cell.world import arm_models, scene_of
 from ..sim.scene import PadSpec, SceneSpec, scene_spec
-from ..spatial import make_transform
+from ..spatial import make_transform, rot_z
 from ..vision.camera import DepthFrame, Intrinsics
 from ..vision.handeye import transform_error
 from ..vision.handeye_sim import CalibrationSetup
@@ -30,6 +31,7 @@ from ..vision.pipeline import (
     CameraEstimate,
     ObjectEstimate,
     camera_from_handeye,
+    camera_sigma,
     check_graspable,
     localize_object,
 )
@@ -43,8 +45,10 @@ if TYPE_CHECKING:
     from .tracking import FrameTap
 
 _log = logging.getLogger(__name__)
-#: The box is set down up to this far [m] from the cell's position along x and y (seeded).
+#: The box is set down up to this far [m] from the cell's position along x and y, and turned up to
+#: this much [rad] about the vertical from the cell's yaw (seeded, uniform).
 PLACEMENT_ERROR = 0.015
+PLACEMENT_YAW = np.radians(3.0)
 #: The arms' joints while the camera localizes the box (upright, out of its way) [rad].
 PARK = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
 
@@ -66,11 +70,13 @@ class Perception(NamedTuple):
 
 def true_scene(cell: Cell, seed: int, pad: PadSpec | None = None) -> SceneSpec:
     """The cell's scene with the box set down a seeded offset (up to :data:`PLACEMENT_ERROR`)
-    from the cell's position."""
+    from the cell's position, turned up to :data:`PLACEMENT_YAW` from its yaw."""
     pad = pad or PadSpec()
     scene = scene_of(cell, arm_models(cell, pad), pad)
-    offset = np.random.default_rng([seed, 9]).uniform(-PLACEMENT_ERROR, PLACEMENT_ERROR, 2)
-    return replace(scene, box_xy=tuple(float(v) for v in np.asarray(scene.box_xy) + offset))
+    rng = np.random.default_rng([seed, 9])
+    offset = rng.uniform(-PLACEMENT_ERROR, PLACEMENT_ERROR, 2)
+    yaw = scene.box_yaw + float(rng.uniform(-PLACEMENT_YAW, PLACEMENT_YAW))
+    return replace(scene, box_xy=tuple(float(v) for v in np.asarray(scene.box_xy) + offset), box_yaw=yaw)
 
 
 def handeye_setup(cell: Cell, seed: int) -> CalibrationSetup:
@@ -117,8 +123,20 @@ def perceive(cell: Cell, seed: int = 0, tolerance: tuple[float, float] | None = 
     _log.info("localizing the box in the depth frame ...")
     est = localize_object(VerifiedLocalizer(model), frame, camera, np.asarray(cell.object.size))
     T = check_graspable(est, *(tolerance or (cell.grasp.tolerance_mm, cell.grasp.tolerance_deg)))
-    plan = replace(cell, object=replace(cell.object, xy=(float(T[0, 3]), float(T[1, 3]))))
+    x, y, yaw = planar_pose(T, model.symmetries, cell.object.yaw)
+    plan = replace(cell, object=replace(cell.object, xy=(x, y), yaw=yaw))
     return Perception(camera.T_world_camera, handeye, est, plan, truth, model, np.asarray(cell.object.xy))
+
+
+def planar_pose(T_world_object: np.ndarray, symmetries: np.ndarray,
+                yaw_nominal: float) -> tuple[float, float, float]:
+    """(x [m], y [m], yaw [rad]) a box resting on its support is grasped at: the estimate's
+    position and the yaw of its symmetric equivalent nearest the nominal orientation Rz(yaw_nominal)
+    (so the cell's faces stay the faces it names; its small tilt is the support's, ignored)."""
+    R0 = rot_z(yaw_nominal)
+    R = min((T_world_object[:3, :3] @ S for S in symmetries),
+            key=lambda Rs: rotation_error_deg(R0, Rs, np.eye(3)[None]))
+    return float(T_world_object[0, 3]), float(T_world_object[1, 3]), float(np.arctan2(R[1, 0], R[0, 0]))
 
 
 def _parked_frame(truth: SceneSpec, T_world_camera_true: np.ndarray, seed: int) -> DepthFrame:
@@ -134,13 +152,14 @@ def _parked_frame(truth: SceneSpec, T_world_camera_true: np.ndarray, seed: int) 
 
 def grasp_scores(p: Perception) -> dict:
     """The perception figures of a run (metrics.json): the error of the pose the grasp is planned
-    from (its x, y from the camera; its height from the cell's known support) against the truth,
-    the expected error, the localization's scores and, with hand-eye, the camera's error."""
-    T_true = make_transform(p=p.truth.box_start())
+    from (its x, y and yaw from the camera; its height from the cell's known support) against the
+    truth, the expected error, the localization's scores and, with hand-eye, the camera's error."""
+    T_true = make_transform(rot_z(p.truth.box_yaw), p.truth.box_start())
+    T_plan = object_start(p.plan)
     T_est = p.estimate.T_world_object
     loc = p.estimate.localization
-    out = {"grasp_pose_error_mm": 1e3 * float(np.linalg.norm(T_est[:2, 3] - T_true[:2, 3])),
-           "grasp_pose_error_deg": rotation_error_deg(T_true[:3, :3], T_est[:3, :3], p.model.symmetries),
+    out = {"grasp_pose_error_mm": 1e3 * float(np.linalg.norm(T_plan[:2, 3] - T_true[:2, 3])),
+           "grasp_pose_error_deg": rotation_error_deg(T_true[:3, :3], T_plan[:3, :3], p.model.symmetries),
            "grasp_expected_error_mm": p.estimate.expected_error_mm,
            "grasp_expected_error_deg": p.estimate.expected_error_deg,
            "estimate_height_error_mm": 1e3 * float(T_est[2, 3] - T_true[2, 3]),
@@ -149,9 +168,12 @@ def grasp_scores(p: Perception) -> dict:
                             "distance_m": float(np.linalg.norm(loc.T_camera_object[:3, 3]))},
            "box_placement_offset_mm": (1e3 * (np.asarray(p.truth.box_xy) - p.nominal_xy)).tolist(),
            "planned_object_xy_m": list(p.plan.object.xy), "true_object_xy_m": list(p.truth.box_xy),
+           "planned_object_yaw_deg": float(np.degrees(p.plan.object.yaw)),
+           "true_object_yaw_deg": float(np.degrees(p.truth.box_yaw)),
            "camera": "hand-eye" if p.handeye is not None else "given by the cell"}
     if p.handeye is not None:
         cal = p.handeye.calibration
+        sigma = camera_sigma(T_est[:3, 3], p.handeye)
         mm, deg = transform_error(p.T_world_camera, p.truth.T_world_camera)
         T_local = p.truth.T_world_camera @ np.linalg.inv(p.T_world_camera) @ T_est  # with the true camera
         out["localization"]["error_mm"] = 1e3 * float(np.linalg.norm(T_local[:2, 3] - T_true[:2, 3]))
@@ -159,6 +181,9 @@ def grasp_scores(p: Perception) -> dict:
                           "camera_error_deg": deg,
                           "predicted_error_mm": p.handeye.predicted_error_mm,
                           "predicted_error_deg": p.handeye.predicted_error_deg,
+                          "object_sigma_mm": sigma[0], "object_sigma_deg": sigma[1],
+                          "observable_error_mm": cal.observable_error_mm,
+                          "observable_error_deg": cal.observable_error_deg,
                           "views_used": cal.views_used, "poses_tried": cal.poses_tried, "time_s": cal.time_s}
     return out
 

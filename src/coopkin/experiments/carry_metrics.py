@@ -82,7 +82,8 @@ def carry_metrics(log: CarryLog, names: list[str], models: list[ArmModel], param
     e_arm = 1e3 * np.linalg.norm(np.asarray(log.e)[:, :, :3], axis=2)
     support = np.array([o.get("support_force", 0.0) for o in log.observed])
     dropped, reason, moved_mm = _dropped(phase, held, k0, box, tcp, support)
-    rot = np.array([np.degrees(rotation_angle(T[:3, :3])) for T in box])  # how far the box turned
+    # How far the box turned from its pose at the first sample (it may rest turned by its yaw).
+    rot = np.array([np.degrees(rotation_angle(box[0, :3, :3].T @ T[:3, :3])) for T in box])
     # The box's rotation away from its reference orientation (the identity on the document's paths).
     ori = np.degrees(np.array([np.linalg.norm(orientation_error(Rd, T[:3, :3], full=True))
                                for Rd, T in zip(log.R_object_d, box, strict=True)]))

@@ -17,7 +17,7 @@ import numpy as np
 from ..blend import Blended
 from ..carry import CarryLog, CarryRunner, GraspParams
 from ..cell import Cell
-from ..cell.path import box_start
+from ..cell.path import object_start
 from ..cell.shipped import document_cell, find_cell
 from ..cell.world import (
     arm_models,
@@ -101,7 +101,8 @@ def with_scene(cell: Cell, spec: SceneSpec) -> Cell:
     arms = tuple(replace(a, name=m.name, T_world_base=np.asarray(m.T_world_base, float))
                  for a, m in zip(cell.arms, spec.mounts, strict=True))
     return replace(cell, arms=arms, object=replace(cell.object, size=tuple(b.size), mass=b.mass,
-                                                   friction=b.friction, mesh=b.mesh, xy=tuple(spec.box_xy)))
+                                                   friction=b.friction, mesh=b.mesh, xy=tuple(spec.box_xy),
+                                                   yaw=spec.box_yaw))
 
 
 def build(model: ArmModel | None, run: RunSpec, latency: LatencyModel | list[LatencyModel] | None = None,
@@ -388,7 +389,7 @@ def run_network(model: ArmModel | None, out_dir: Path, run: RunSpec | None,
     models = [m.robot.model for m in team.members]
     try:
         wall = time.perf_counter()
-        log = runner.run(make_transform(p=box_start(cell)), phases)
+        log = runner.run(object_start(cell), phases)
         wall = time.perf_counter() - wall
         m = {"experiment": "dual-arm", "backend": "ur (simulated controllers over RTDE)",
              "run": run.name if run else cell.name,

@@ -95,7 +95,8 @@ def run(model: ArmModel | None, out_dir: Path, with_camera: bool = True, view=No
     what the camera saw (:mod:`coopkin.experiments.camera_loop`: the box set down ``seed``-offset
     from the cell's position, the camera from the cell's hand-eye routine when it asks for one)
     and the first is tracked by the camera; GraspRefused before any motion when the estimate is too
-    uncertain. ``model`` overrides the cell's presets; ``view`` (a
+    uncertain; ``seed`` also seeds the force sensors' noise and is recorded in metrics.json.
+    ``model`` overrides the cell's presets; ``view`` (a
     :class:`~coopkin.view.live.LiveView`) shows both carries in the browser."""
     cell = cell or document_cell()
     if model is not None:
@@ -115,11 +116,11 @@ def run(model: ArmModel | None, out_dir: Path, with_camera: bool = True, view=No
         held = CameraLoop(perception, seed, track=False)
         title += ", camera in the loop"
     coopkin = carry(plan, out_dir / "carry", mcap_path=out_dir / "run.mcap", view=view, title=title,
-                    label="carry", truth=truth, camera=tracked)
+                    label="carry", truth=truth, camera=tracked, seed=seed)
     hold = carry(plan, out_dir / "carry_speedj_hold_72ms", latency=LatencyModel(0, DOCUMENT_HOLD_S),
                  view=view, title=f"{title}, 72 ms speedj hold", label="carry_speedj_hold_72ms", truth=truth,
-                 camera=held)
-    results = {"carry": coopkin, "carry_speedj_hold_72ms": hold}
+                 camera=held, seed=seed)
+    results = {"seed": seed, "carry": coopkin, "carry_speedj_hold_72ms": hold}
     from ..report.media import carry_media
 
     media = carry_media(out_dir / "run.mcap", out_dir / "media")

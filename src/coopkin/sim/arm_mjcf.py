@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from ..kinematics.model import ArmModel
-from ..spatial import matrix_to_quaternion, rot_x
+from ..spatial import matrix_to_quaternion, rot_x, rot_z
 from .inertia import LinkInertia, inertia_for
 
 _GEOM = mujoco.mjtGeom
@@ -77,11 +77,11 @@ def add_arm(spec: mujoco.MjSpec, parent: mujoco.MjsBody, model: ArmModel, prefix
                   size=[0.075, 0.04, 0], pos=[0, 0, 0.04])
     kp, kv = servo.stiffness(), servo.damping()
     for j in range(model.dof):
-        if j == 0:
-            bpos, bquat = np.zeros(3), np.array([1.0, 0, 0, 0])
-        else:
-            bpos = np.array([model.a[j - 1], 0.0, model.d[j - 1]])
-            bquat = matrix_to_quaternion(rot_x(model.alpha[j - 1]))
+        # The body turns by the joint's DH offset about its axis, so joint angle q puts the link
+        # where the DH chain's Rz(q + theta_offset) does.
+        bpos = np.zeros(3) if j == 0 else np.array([model.a[j - 1], 0.0, model.d[j - 1]])
+        R_parent = np.eye(3) if j == 0 else rot_x(model.alpha[j - 1])
+        bquat = matrix_to_quaternion(R_parent @ rot_z(model.theta_offset[j]))
         Rk = rot_x(model.alpha[j])
         child = np.array([model.a[j], 0.0, model.d[j]])
         li = inertias[j]

@@ -95,12 +95,14 @@ def default_mounts(separation: float = 1.5, base_height: float = 0.2) -> tuple[A
 @dataclass(frozen=True)
 class SceneSpec:
     """Everything that defines the cooperative scene; z = 0 is the table top. ``T_world_camera``
-    (optical frame: z forward, y down) adds a MuJoCo camera ``camera`` for viewing and rendering."""
+    (optical frame: z forward, y down) adds a MuJoCo camera ``camera`` for viewing and rendering;
+    ``box_yaw`` [rad] turns the box at rest about the vertical."""
 
     mounts: Sequence[ArmMount] = field(default_factory=default_mounts)
     box: BoxSpec = field(default_factory=BoxSpec)
     pad: PadSpec = field(default_factory=PadSpec)
     box_xy: tuple[float, float] = (0.0, 0.0)
+    box_yaw: float = 0.0
     riser_height: float = 0.0
     timestep: float = 0.002
     noslip_iterations: int = 2
@@ -135,7 +137,8 @@ def _table_half_extents(spec: SceneSpec) -> tuple[float, float]:
 
 def _add_object(spec: mujoco.MjSpec, scene: SceneSpec) -> None:
     b = scene.box
-    body = spec.worldbody.add_body(name="box", pos=scene.box_start())
+    body = spec.worldbody.add_body(name="box", pos=scene.box_start(),
+                                   quat=matrix_to_quaternion(rot_z(scene.box_yaw)))
     body.add_freejoint(name="box_free")
     common = dict(name="box_geom", contype=1, conaffinity=1, condim=4, friction=[b.friction, 0.02, 1e-4],
                   solref=[0.004, 1], rgba=[0.85, 0.55, 0.2, 1])

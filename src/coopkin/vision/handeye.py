@@ -35,9 +35,10 @@ _MAD_TO_SIGMA = 1.4826
 
 class HandEyeResult(NamedTuple):
     """Calibration outcome: both transforms, the closed-form method and whether they were refined,
-    per-view residuals [mm] and [deg] of all views, the mask of views kept, and the RMS errors of
-    T_base_camera's position [mm] and rotation [deg] predicted from the fit's covariance (NaN
-    without refinement)."""
+    per-view residuals [mm] and [deg] of all views, the mask of views kept, the RMS errors of
+    T_base_camera's position [mm] and rotation [deg] predicted from the fit's covariance, and that
+    covariance (6 x 6, of the right-multiplied perturbation of T_base_camera: rotation vector
+    [rad], then translation [m]); NaN without refinement."""
 
     T_base_camera: np.ndarray
     T_tool_marker: np.ndarray
@@ -48,6 +49,7 @@ class HandEyeResult(NamedTuple):
     inliers: np.ndarray
     predicted_error_mm: float
     predicted_error_deg: float
+    covariance: np.ndarray
 
     @property
     def rejected(self) -> np.ndarray:
@@ -191,7 +193,7 @@ def calibrate(T_base_tool: npt.ArrayLike, T_camera_marker: npt.ArrayLike, method
         keep = new_keep
     pred_mm = 1e3 * float(np.sqrt(np.trace(cov[3:6, 3:6])))
     pred_deg = float(np.degrees(np.sqrt(np.trace(cov[:3, :3]))))
-    return HandEyeResult(X, Y, method, refined, res_mm, res_deg, keep, pred_mm, pred_deg)
+    return HandEyeResult(X, Y, method, refined, res_mm, res_deg, keep, pred_mm, pred_deg, cov[:6, :6])
 
 
 def transform_error(T_est: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:

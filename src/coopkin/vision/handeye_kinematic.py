@@ -34,8 +34,9 @@ _LENGTH_FIELDS = ("d", "a")
 class KinematicCalibration(NamedTuple):
     """Outcome: both transforms, the arm as calibrated (nominal DH plus the estimated offsets), the
     names of the estimated offsets (``"a2"`` is joint 2's a), all offsets (4 x dof, DH_FIELDS order,
-    zero where not estimated), per-view residuals [mm], [deg], and the RMS errors of
-    T_base_camera's position [mm] and rotation [deg] predicted from the fit's covariance."""
+    zero where not estimated), per-view residuals [mm], [deg], the RMS errors of T_base_camera's
+    position [mm] and rotation [deg] predicted from the fit's covariance, and that covariance (6 x
+    6, as :attr:`coopkin.vision.handeye.HandEyeResult.covariance`)."""
 
     T_base_camera: np.ndarray
     T_tool_marker: np.ndarray
@@ -46,6 +47,7 @@ class KinematicCalibration(NamedTuple):
     residual_deg: np.ndarray
     predicted_error_mm: float
     predicted_error_deg: float
+    covariance: np.ndarray
 
 
 def with_offsets(nominal: ArmModel, offsets: np.ndarray) -> ArmModel:
@@ -162,7 +164,7 @@ def calibrate_kinematics(nominal: ArmModel, q: npt.ArrayLike, T_camera_marker: n
     return KinematicCalibration(X, Y, with_offsets(nominal, offsets), offset_names(nominal, free), offsets,
                                 1e3 * np.linalg.norm(e_p, axis=1), np.degrees(np.linalg.norm(e_r, axis=1)),
                                 1e3 * float(np.sqrt(np.trace(cov[3:6, 3:6]))),
-                                float(np.degrees(np.sqrt(np.trace(cov[:3, :3])))))
+                                float(np.degrees(np.sqrt(np.trace(cov[:3, :3])))), cov[:6, :6])
 
 
 def base_shift(nominal: ArmModel, actual: ArmModel) -> np.ndarray:

@@ -189,30 +189,72 @@ def plan_views(setup: CalibrationSetup, model: ArmModel, T_base_camera_guess: np
     return np.array(Q), np.array(T_cm)
 
 
-def _mask_near(frame: DepthFrame, p_camera: np.ndarray, radius: float) -> DepthFrame:
-    """The frame with only the pixels within ``radius`` [m] of ``p_camera`` kept."""
+def _mask_near(frame: DepthFrame, p_camera: np.ndarray, radius: float,
+               up_camera: np.ndarray | None = None) -> DepthFrame:
+    """The frame with only the pixels within ``radius`` [m] of ``p_camera`` kept and, given the
+    rough up direction ``up_camera`` (camera frame), the floor under the marker removed
+    (:func:`floor_pixels`)."""
     rays = frame.intrinsics.ray_directions()
     pts = rays * frame.depth[..., None]
-    far = ~(np.linalg.norm(pts - p_camera, axis=-1) <= radius)
-    return DepthFrame(frame.t, np.where(far, np.nan, frame.depth).astype(np.float32), frame.intrinsics,
+    drop = ~(np.linalg.norm(pts - p_camera, axis=-1) <= radius)
+    if up_camera is not None:
+        drop |= floor_pixels(pts, ~drop, up_camera)
+    return DepthFrame(frame.t, np.where(drop, np.nan, frame.depth).astype(np.float32), frame.intrinsics,
                       frame.T_world_camera)
+
+
+#: Floor removal: candidates lie within FLOOR_BAND [m] above the lowest points, the plane fitted to
+#: them must be within FLOOR_TILT [rad] of the rough up direction, hold FLOOR_SHARE of the points
+#: and spread wider than FLOOR_SPREAD [m] (RMS in the plane; the marker's largest face spreads less
+#: than 0.07 m); pixels within FLOOR_GAP [m] of it (or below it) are dropped.
+FLOOR_BAND, FLOOR_TILT, FLOOR_SHARE, FLOOR_SPREAD, FLOOR_GAP = 0.03, np.radians(10.0), 0.2, 0.08, 0.012
+
+
+def floor_pixels(pts: np.ndarray, keep: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Mask of the pixels (of ``pts`` (H, W, 3) [m], camera frame, among ``keep``) on the floor
+    under the marker: the plane through the lowest points along ``up`` (least squares, twice,
+    deterministic), when it is level, large and wide enough to be a floor and not a marker face;
+    an all-false mask otherwise."""
+    none = np.zeros(keep.shape, dtype=bool)
+    sel = keep & np.all(np.isfinite(pts), axis=-1)
+    p = pts[sel]
+    if p.shape[0] < 100:
+        return none
+    h = p @ up
+    cand = p[h < np.percentile(h, 1.0) + FLOOR_BAND]
+    for _ in range(2):
+        c = cand.mean(axis=0)
+        _, sv, Vt = np.linalg.svd(cand - c, full_matrices=False)
+        n = Vt[2] if Vt[2] @ up > 0 else -Vt[2]
+        cand = p[np.abs((p - c) @ n) < FLOOR_GAP]
+        if cand.shape[0] < 50:
+            return none
+    spread = sv[1] / np.sqrt(cand.shape[0])
+    if n @ up < np.cos(FLOOR_TILT) or cand.shape[0] < FLOOR_SHARE * p.shape[0] or spread < FLOOR_SPREAD:
+        return none
+    out = none.copy()
+    out[sel] = (p - c) @ n < FLOOR_GAP
+    return out
 
 
 def localize_marker(localizer: Localizer, frame: DepthFrame, T_camera_marker_prior: np.ndarray,
                     max_deviation: tuple[float, float] = (0.15, np.radians(20.0)),
-                    from_prior: bool = False) -> np.ndarray | None:
+                    from_prior: bool = False, at_prior: bool = False) -> np.ndarray | None:
     """T_camera_marker of the L block in ``frame``, or None. The global localization (or, with
     ``from_prior``, the planned orientation moved onto the centroid of the points, which is
     deterministic) and its near-symmetric flip are both ICP-refined on the frame's cloud and the
-    better-fitting one is kept; it must lie within ``max_deviation`` ([m], [rad]) of the planned
-    pose."""
+    better-fitting one is kept; with ``at_prior`` too, the prior pose itself (within a few mm and a
+    degree: no flip, short ICP) is refined. It must lie within ``max_deviation`` ([m], [rad]) of
+    the prior pose."""
     cloud = localizer.cloud
     pcd = downsample_with_normals(frame_cloud(frame, cloud), cloud)
     pts = np.asarray(pcd.points)
     if pts.shape[0] < 30:
         return None
     model = localizer.model
-    if from_prior:
+    if from_prior and at_prior:
+        T0 = np.asarray(T_camera_marker_prior, dtype=float)
+    elif from_prior:
         R = T_camera_marker_prior[:3, :3]
         facing = (model.normals @ R.T) @ (-T_camera_marker_prior[:3, 3]) > 0
         T0 = make_transform(R, pts.mean(axis=0) - R @ model.points[facing].mean(axis=0))
@@ -224,11 +266,12 @@ def localize_marker(localizer: Localizer, frame: DepthFrame, T_camera_marker_pri
     d = localizer.params.inlier_distance * cloud.voxel
     model_tree = cKDTree(model.points)
     best, best_inliers = T0, -1
-    for F in (np.eye(4), L_BLOCK_FLIP):
+    for F in (np.eye(4),) if at_prior else (np.eye(4), L_BLOCK_FLIP):
         T_object_camera = transform_inverse(T0 @ F)
         if from_prior:
-            T_object_camera = icp_point_to_plane(pts, model.points, model.normals, T_object_camera,
-                                                 (6 * d, 3 * d, 2 * d, d), tree=model_tree)
+            steps = (2 * d, d) if at_prior else (6 * d, 3 * d, 2 * d, d)
+            T_object_camera = icp_point_to_plane(pts, model.points, model.normals, T_object_camera, steps,
+                                                 tree=model_tree)
         for dist in () if from_prior else (2 * d, d):
             T_object_camera = localizer.refine(pcd, T_object_camera, dist)
         near, _ = model_tree.query(pts @ T_object_camera[:3, :3].T + T_object_camera[:3, 3])
@@ -237,6 +280,33 @@ def localize_marker(localizer: Localizer, frame: DepthFrame, T_camera_marker_pri
             best, best_inliers = transform_inverse(T_object_camera), inliers
     dp, dr = transform_error(best, T_camera_marker_prior)
     return best if dp <= 1e3 * max_deviation[0] and dr <= np.degrees(max_deviation[1]) else None
+
+
+#: Once the rough camera pose's error is known (:func:`_consensus`), views are masked to the
+#: marker's radius plus this [m] around the corrected prior, and a view must agree with that prior
+#: within AGREE ([m], [rad]).
+CORRECTED_MARGIN = 0.03
+AGREE = (0.01, np.radians(1.0))
+
+
+def _agrees(view: tuple[np.ndarray, ...], correction: np.ndarray) -> bool:
+    """Whether a found view's marker pose lies within :data:`AGREE` of its corrected plan."""
+    mm, deg = transform_error(view[1], correction @ view[4])
+    return mm <= 1e3 * AGREE[0] and deg <= np.degrees(AGREE[1])
+
+
+def _consensus(found: list[tuple[np.ndarray, ...]]) -> np.ndarray | None:
+    """The correction T_found inv(T_planned) of one found view with which at least two others
+    agree (:func:`_agrees`; the one most agree with, first on ties); None while there is none."""
+    corrections = [f[1] @ transform_inverse(f[4]) for f in found]
+    counts = [sum(_agrees(f, c) for f in found) for c in corrections]
+    best = int(np.argmax(counts))
+    return corrections[best] if counts[best] >= 3 else None
+
+
+def _consistent(found: list[tuple[np.ndarray, ...]], correction: np.ndarray | None) -> list:
+    """The found views that agree with ``correction`` (all while it is unknown)."""
+    return found if correction is None else [f for f in found if _agrees(f, correction)]
 
 
 def simulate_calibration(setup: CalibrationSetup | None = None) -> SimCalibration:
@@ -257,26 +327,29 @@ def simulate_calibration(setup: CalibrationSetup | None = None) -> SimCalibratio
     Q, T_cm_planned = plan_views(setup, model, T_base_camera_guess, rng, 2 * setup.views)
     localizer = Localizer(l_block_model(), CloudParams(crop_lo=None, crop_hi=None), LocalizeParams())
     radius = float(np.linalg.norm(_L_BLOCK_HALF)) + MASK_MARGIN
-    A, B, B_true, Q_read = [], [], [], []
+    up = (setup.T_world_base @ T_base_camera_guess)[2, :3]  # world z in the camera frame, roughly
+    found: list[tuple[np.ndarray, ...]] = []  # (T_base_tool, T_camera_marker, q_read, true, planned)
+    correction = None  # the rough camera pose's error seen in the views: T_found inv(T_planned)
     tried = 0
     for q, T_cm in zip(Q, T_cm_planned, strict=True):
-        if len(A) == setup.views:
+        if len(_consistent(found, correction)) == setup.views:
             break
         tried += 1
-        # The scene's joints know no DH offsets (sim.arm_mjcf): the built arm's offset errors move
-        # its links as turning the joints by them would.
-        mj_data.qpos[:6] = q + built.theta_offset
+        mj_data.qpos[:6] = q
         mujoco.mj_forward(mj_model, mj_data)
         q_read = q + encoder.normal(scale=setup.encoder_sigma, size=q.shape)
-        T_base_tool = forward_kinematics(model, q_read)
-        frame = _mask_near(camera.capture(float(tried)), T_cm[:3, 3], radius)
-        T_camera_marker = localize_marker(localizer, frame, T_cm, from_prior=setup.marker_from_prior)
+        prior = T_cm if correction is None else correction @ T_cm
+        r = radius if correction is None else float(np.linalg.norm(_L_BLOCK_HALF)) + CORRECTED_MARGIN
+        frame = _mask_near(camera.capture(float(tried)), prior[:3, 3], r, up)
+        T_camera_marker = localize_marker(localizer, frame, prior, from_prior=setup.marker_from_prior,
+                                          at_prior=correction is not None,
+                                          **({} if correction is None else {"max_deviation": AGREE}))
         if T_camera_marker is not None:
-            A.append(T_base_tool)
-            B.append(T_camera_marker)
-            Q_read.append(q_read)
-            T_base_tool_true = forward_kinematics(built, q)
-            B_true.append(transform_inverse(T_base_camera_true) @ T_base_tool_true @ T_tool_marker)
+            true = transform_inverse(T_base_camera_true) @ forward_kinematics(built, q) @ T_tool_marker
+            found.append((forward_kinematics(model, q_read), T_camera_marker, q_read, true, T_cm))
+            correction = correction if correction is not None else _consensus(found)
+    kept = _consistent(found, correction)
+    A, B, Q_read, B_true = ([f[k] for f in kept] for k in range(4))
     A, B, B_true, Q_read = np.array(A), np.array(B), np.array(B_true), np.array(Q_read)
     result, arm = calibrate(A, B, setup.method), model
     if setup.estimate_dh:
@@ -299,4 +372,4 @@ def _with_kinematics(result: HandEyeResult, nominal: ArmModel, q: np.ndarray, B:
     A = np.array([forward_kinematics(kin.arm, qi) for qi in q])
     res_mm, res_deg = view_residuals(A, B, kin.T_base_camera, kin.T_tool_marker)
     return HandEyeResult(kin.T_base_camera, kin.T_tool_marker, f"{result.method}+dh", True, res_mm, res_deg,
-                         keep, kin.predicted_error_mm, kin.predicted_error_deg), kin.arm
+                         keep, kin.predicted_error_mm, kin.predicted_error_deg, kin.covariance), kin.arm

@@ -16,13 +16,46 @@ from .verified import Verified, VerifiedLocalizer
 
 class CameraEstimate(NamedTuple):
     """T_world_camera from hand-eye calibration (T_world_base, known from the cell's layout, times
-    the calibrated T_base_camera), with the calibration's predicted RMS errors [mm], [deg]; a pose
-    given by the user has no calibration and zero predicted errors."""
+    the calibrated T_base_camera), with the calibration's predicted RMS errors [mm], [deg] and its
+    covariance (6 x 6, right-multiplied perturbation of the camera pose: rotation vector [rad], then
+    translation [m]); ``base`` is the calibrating arm's T_world_base and ``base_prior`` the standard
+    deviations ([m], [rad]) of its first joint's d and offset, which no view of its tool can see
+    (:func:`~coopkin.vision.handeye_kinematic.base_shift`). A pose given by the user has no
+    calibration: zero errors, no covariance, no base."""
 
     T_world_camera: np.ndarray
     predicted_error_mm: float
     predicted_error_deg: float
-    calibration: SimCalibration
+    calibration: SimCalibration | None
+    covariance: np.ndarray | None = None
+    base: np.ndarray | None = None
+    base_prior: tuple[float, float] = (0.0, 0.0)
+
+    def object_covariance(self, p_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Covariances (3 x 3, world frame) of the position [m^2] and rotation [rad^2] of an object
+        seen at ``p_world`` [m] that this camera pose's error alone causes: the calibration's
+        covariance carried through the lever from the camera to the object, plus the calibrating
+        arm's unobservable first-joint d (along its axis) and offset (a turn about it)."""
+        p_world = np.asarray(p_world, dtype=float)
+        S_p, S_r = np.zeros((3, 3)), np.zeros((3, 3))
+        if self.covariance is not None:
+            R, t = self.T_world_camera[:3, :3], self.T_world_camera[:3, 3]
+            p_c = R.T @ (p_world - t)
+            J = np.hstack([-skew(p_c), np.eye(3)])  # d(R_c^T p) / d(rotvec, translation), camera frame
+            S_p = R @ J @ self.covariance @ J.T @ R.T
+            S_r = R @ self.covariance[:3, :3] @ R.T
+        if self.base is not None:
+            axis, origin = self.base[:3, 2], self.base[:3, 3]
+            lever = np.cross(axis, p_world - origin)
+            s_d, s_theta = self.base_prior
+            S_p = S_p + s_d**2 * np.outer(axis, axis) + s_theta**2 * np.outer(lever, lever)
+            S_r = S_r + s_theta**2 * np.outer(axis, axis)
+        return S_p, S_r
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """[v]x: skew(v) @ w == cross(v, w)."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 class ObjectEstimate(NamedTuple):
@@ -44,20 +77,25 @@ class GraspRefused(ConfigError):
 #: varied scenes (flat boxes, look-alikes, occlusion).
 LOCALIZATION_RMS = ((1.5, 1.7, 0.4), (np.inf, 2.1, 1.2))
 #: The expected-error model in the document's cell (its box on the table 1.35-1.65 m from the
-#: camera; position = the x, y the grasp is planned from): the localization term L (position [mm],
-#: rotation [deg]: the largest error with the true camera pose, seeds 100-111) and the scales K of
-#: the hand-eye's predicted error (position, rotation) with which sqrt(L^2 + (K predicted)^2)
-#: covered the true error on every calibration seed with hand-eye (100-103). No reported run uses
-#: these seeds. Measured by benchmarks/bench_camera_loop.py (--given-camera, then --fit).
-CELL_ERROR_MODEL = ((1.35, 1.65), (0.42, 0.29), (0.85, 0.99))
+#: camera; position = the x, y the grasp is planned from, rotation = its yaw): the localization
+#: term L (position [mm], rotation [deg]: the largest error with the true camera pose on the
+#: calibration seeds) and the scales K of the camera's propagated error (position, rotation:
+#: :meth:`CameraEstimate.object_covariance`, its RMS) with which sqrt(L^2 + (K sigma)^2) covers
+#: the true error on every calibration seed with hand-eye (rounded up). Measured by
+#: ``benchmarks/bench_camera_loop.py`` (seeds 100-119 with hand-eye, 40 views, and with
+#: ``--given-camera``, then ``--fit``: 0.658 mm, 0.280 deg, 1.177, 3.020); no reported run uses
+#: these seeds.
+CELL_ERROR_MODEL = ((1.35, 1.65), (0.66, 0.29), (1.18, 3.03))
 
 
 def camera_from_handeye(setup: CalibrationSetup) -> CameraEstimate:
-    """Run the simulated calibration and express the camera in the world frame."""
+    """Run the simulated calibration and express the camera in the world frame (the calibration's
+    unobservable first-joint errors counted with the prior it assumes, ``setup.dh_prior``)."""
     sim = simulate_calibration(setup)
     cal = sim.calibration
     return CameraEstimate(setup.T_world_base @ sim.T_base_camera, float(cal.predicted_error_mm),
-                          float(cal.predicted_error_deg), sim)
+                          float(cal.predicted_error_deg), sim, np.asarray(cal.covariance, float),
+                          np.asarray(setup.T_world_base, float), tuple(setup.dh_prior))
 
 
 #: Fraction of the points left out at each end of a measured extent (the points of a face seen
@@ -105,20 +143,29 @@ def localize_object(localizer: VerifiedLocalizer, frame: DepthFrame, camera: Cam
         up = camera.T_world_camera[2, :3]
         loc = loc._replace(T_camera_object=centre_unseen_axes(loc.T_camera_object, frame, box_size, up))
     distance = float(np.linalg.norm(loc.T_camera_object[:3, 3]))
-    return ObjectEstimate(camera.T_world_camera @ loc.T_camera_object, loc, *expected_error(distance, camera))
+    T_world_object = camera.T_world_camera @ loc.T_camera_object
+    return ObjectEstimate(T_world_object, loc, *expected_error(T_world_object[:3, 3], distance, camera))
 
 
-def expected_error(distance: float, camera: CameraEstimate) -> tuple[float, float]:
-    """Expected error [mm], [deg] of an object localized ``distance`` [m] from ``camera``: the
-    localization term and the camera's predicted error (its own and the lever of its rotation
-    error), in quadrature; calibrated in the document's cell within its distances
-    (:data:`CELL_ERROR_MODEL`), elsewhere the varied-scene RMS and the camera's prediction as is."""
+def expected_error(p_world: np.ndarray, distance: float, camera: CameraEstimate) -> tuple[float, float]:
+    """Expected error [mm], [deg] of the planar pose (x, y and yaw) of an object localized at
+    ``p_world`` [m], ``distance`` [m] from ``camera``: the localization term and the camera's
+    propagated error (:meth:`CameraEstimate.object_covariance`, horizontal RMS and yaw), in
+    quadrature; calibrated in the document's cell within its distances
+    (:data:`CELL_ERROR_MODEL`), elsewhere the varied-scene RMS and the camera's RMS as is."""
     (lo, hi), (L_mm, L_deg), (K_mm, K_deg) = CELL_ERROR_MODEL
     if not lo <= distance <= hi:
         _, L_mm, L_deg = next(b for b in LOCALIZATION_RMS if distance <= b[0])
         K_mm = K_deg = 1.0
-    cam_mm = np.hypot(camera.predicted_error_mm, 1e3 * distance * np.radians(camera.predicted_error_deg))
-    return float(np.hypot(L_mm, K_mm * cam_mm)), float(np.hypot(L_deg, K_deg * camera.predicted_error_deg))
+    cam_mm, cam_deg = camera_sigma(p_world, camera)
+    return float(np.hypot(L_mm, K_mm * cam_mm)), float(np.hypot(L_deg, K_deg * cam_deg))
+
+
+def camera_sigma(p_world: np.ndarray, camera: CameraEstimate) -> tuple[float, float]:
+    """RMS error [mm] of the horizontal position and [deg] of the yaw of an object at ``p_world``
+    [m] that ``camera``'s pose error causes (:meth:`CameraEstimate.object_covariance`)."""
+    S_p, S_r = camera.object_covariance(p_world)
+    return 1e3 * float(np.sqrt(S_p[0, 0] + S_p[1, 1])), float(np.degrees(np.sqrt(S_r[2, 2])))
 
 
 def check_graspable(est: ObjectEstimate, tolerance_mm: float = 3.0, tolerance_deg: float = 1.0) -> np.ndarray:
