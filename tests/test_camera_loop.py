@@ -2,6 +2,7 @@
 tracked during the carry, logged for the viewer; refused before any motion when too uncertain."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -139,7 +140,11 @@ def test_run_with_the_camera_honours_its_seed(tmp_path):
 
     (tmp_path / "cell.toml").write_text(GIVEN_CAMERA)
     res = coopkin("run", "--cell", "cell.toml", "--seed", "4", "--out", "out", cwd=tmp_path)
-    assert res.returncode == 0, res.stderr[-3000:]
+    # Exit 1 only for the tracker's accuracy targets (scored, issue 9 item 3), never the grasp or carry.
+    missed = re.search(r"targets missed: (.*)", res.stderr)
+    assert res.returncode == 0 or (res.returncode == 1 and missed), res.stderr[-3000:]
+    assert not missed or all(m.startswith(("position error", "rotation error"))
+                             for m in missed.group(1).split("; ")), missed.group(1)
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     truth = true_scene(load_cell(tmp_path / "cell.toml"), 4)
     assert m["seed"] == 4 and m["perception"]["true_object_xy_m"] == pytest.approx(truth.box_xy, abs=1e-6)
