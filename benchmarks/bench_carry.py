@@ -1,9 +1,10 @@
 """Speed of the two-arm carry against its physics-only ceiling, the whole Monte Carlo trial, and what
 each MuJoCo option costs and buys.
 
-1. The carry loop (the document's cell and path, cooperative task space, pad sensors) is run once
-   while every actuator command is recorded; the same commands are then replayed from the same
-   initial state through ``mj_step`` alone. Both run in this process, back to back, so their ratio
+1. The carry loop (the document's cell and path, cooperative task space, pad sensors; each period
+   one compiled call, :mod:`coopkin.carry_loop`) is run once; the same actuator commands (each
+   arm's logged command, which its servos ran: no transport delay here) are then replayed from the
+   same initial state through ``mj_step`` alone. Both run in this process, back to back, so their ratio
    holds on a loaded machine; absolute times do not. Wall and CPU time (``process_time``: this
    process's own, much less sensitive to other load on the machine) are both reported.
 2. Whole trials (scene build, pre-motion checks, carry, metrics; no figures): nominal and perturbed.
