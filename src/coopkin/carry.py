@@ -160,6 +160,7 @@ class CarryRunner:
         self._states: list = []  # the last clock sample of every arm
         self.t = 0.0
         self._compiled = None
+        self._samples: dict[int, tuple] = {}
         n = len(team.members)  # the phase laws' state, shared by both paths
         self._held, self._standoffs, self._lost = np.zeros(n, dtype=bool), np.zeros(n), np.zeros(n, dtype=int)
         self._recent = np.zeros((max(1, round(params.squeeze_settle / team.period)), n))
@@ -192,7 +193,7 @@ class CarryRunner:
         standoffs = np.concatenate([
             np.linspace(p.ready_standoff, p.contact_standoff, int((p.approach_time + p.pregrasp_time) / dt)),
             np.linspace(p.contact_standoff, -deepest, int(p.squeeze_timeout / dt))])
-        held = [sample(traj, dt).poses() for _, traj in obj_phases]
+        held = [self._sampled(traj)[0] for _, traj in obj_phases]
         if obj_phases:  # the place phase may lower on to find the support
             end = held[-1][-1]
             dz = np.linspace(0.0, p.place_search, max(2, int(p.place_search / (p.search_speed * dt))))
@@ -289,6 +290,15 @@ class CarryRunner:
         self._tick(phase, T, twist, standoffs, rates, F, T_now)
         return kernel.OK
 
+    def _sampled(self, traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+        """The phase's poses (N, 4, 4) and twists (N, 6) at every period, sampled once (the plan's
+        check and the run share them)."""
+        key = id(traj)
+        if key not in self._samples or self._samples[key][0] is not traj:
+            s = sample(traj, self.team.period)
+            self._samples[key] = (traj, s.poses(), np.concatenate([s.v, s.w], axis=1))
+        return self._samples[key][1:]
+
     def _contact_lost(self, i: int, phase: str, F: np.ndarray) -> None:
         raise GraspError(f"contact lost on {self.team.members[i].name} during {phase} at t = {self.t:.3f} s "
                          f"(normal force {F.min():.2f} N): both arms stopped")
@@ -370,16 +380,15 @@ class CarryRunner:
             self.log.phases[name] = self.t
             place = guard and i == len(obj_phases) - 1
             touchdown = TouchdownDetector(p.touchdown_fraction)
-            s = sample(traj, dt)
-            poses, twists = s.poses(), np.concatenate([s.v, s.w], axis=1)
-            last = s.t.shape[0] - 1
-            for k in range(s.t.shape[0]):
+            poses, twists = self._sampled(traj)
+            last = poses.shape[0] - 1
+            for k in range(poses.shape[0]):
                 j = min(k + ahead, last)
                 self._period(kernel.HOLD, k, name, zeros, zeros, poses[j], twists[j], poses[k])
                 if place and touchdown.update(self._carried_load()):
                     return self._held_pose(poses[k])
                 if self.progress and k % 100 == 0:
-                    self.progress(name, k / s.t.shape[0])
+                    self.progress(name, k / poses.shape[0])
         end = obj_phases[-1][1].at(obj_phases[-1][1].duration)
         T_end = make_transform(end.R, end.p)
         if not guard:

@@ -10,7 +10,9 @@ from numba import njit
 def dh_frames(d, a, alpha, offset, T_flange_tool, q, out):  # pragma: no cover - compiled
     """Write T_base_i for i = 0..n (base .. flange) and the tool frame into out[(n + 2), 4, 4]."""
     n = q.shape[0]
-    out[0] = np.eye(4)
+    for r in range(4):  # the base frame: identity
+        for c in range(4):
+            out[0, r, c] = 1.0 if r == c else 0.0
     for j in range(n):
         th = q[j] + offset[j]
         ct, st = np.cos(th), np.sin(th)

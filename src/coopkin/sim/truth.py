@@ -65,6 +65,7 @@ class TruthRecorder:
         self.sites = np.array([m.site(f"{a}_tcp").id for a in self.names], dtype=np.int64)
         self.n = 0
         self._seen: int | None = None
+        self._rows: list[dict] | None = None
         self._alloc(capacity, M)
 
     def _alloc(self, capacity: int, M: int) -> None:
@@ -117,7 +118,9 @@ class TruthRecorder:
     def rows(self) -> list[dict]:
         """Every row as the dict a carry's observer gives: box and TCP poses (4, 4), true pad forces
         [N], joint torques [N m], support force [N]."""
-        return [{"box": self.T_box[k], "tcp": list(self.T_tcp[k]), "forces_true": self.F[k].tolist(),
-                 "torque": list(self.tau[k]), "support_force": float(self.support[k])}
-                for k in range(self.n)]
+        if self._rows is None or len(self._rows) != self.n:  # built once per number of rows
+            self._rows = [{"box": self.T_box[k], "tcp": list(self.T_tcp[k]),
+                           "forces_true": self.F[k].tolist(), "torque": list(self.tau[k]),
+                           "support_force": float(self.support[k])} for k in range(self.n)]
+        return self._rows
 
