@@ -65,6 +65,7 @@ class TruthRecorder:
         self.sites = np.array([m.site(f"{a}_tcp").id for a in self.names], dtype=np.int64)
         self.n = 0
         self._seen: int | None = None
+        self._rows: list[dict] | None = None
         self._alloc(capacity, M)
 
     def _alloc(self, capacity: int, M: int) -> None:
@@ -92,18 +93,21 @@ class TruthRecorder:
         for k, a in old.items():
             getattr(self, k)[:self.n] = a[:self.n]
 
-    def record(self) -> bool:
+    def record(self, contacts: tuple = ()) -> bool:
         """Record the current state as the next row (once per state of the world); returns whether
-        the simulated state is finite."""
+        the simulated state is finite. ``contacts``: the current contacts' arrays (geom1, geom2,
+        efc_address, dim, frame, pos, friction of ``mjData.contact``, then ``efc_force``), when the
+        caller has them."""
         v = self.world.state_version
         if v == self._seen:
             return True
         self._seen = v
         if self.n >= self.T_box.shape[0]:
             self.reserve(1)
-        c = self.d.contact
-        finite = _record(self.n, c.geom1, c.geom2, c.efc_address, c.dim, c.frame, c.pos, c.friction,
-                         self.d.efc_force, *self._args)
+        if not contacts:
+            c = self.d.contact
+            contacts = (c.geom1, c.geom2, c.efc_address, c.dim, c.frame, c.pos, c.friction, self.d.efc_force)
+        finite = _record(self.n, *contacts, *self._args)
         self.n += 1
         return finite
 
@@ -114,7 +118,9 @@ class TruthRecorder:
     def rows(self) -> list[dict]:
         """Every row as the dict a carry's observer gives: box and TCP poses (4, 4), true pad forces
         [N], joint torques [N m], support force [N]."""
-        return [{"box": self.T_box[k], "tcp": list(self.T_tcp[k]), "forces_true": self.F[k].tolist(),
-                 "torque": list(self.tau[k]), "support_force": float(self.support[k])}
-                for k in range(self.n)]
+        if self._rows is None or len(self._rows) != self.n:  # built once per number of rows
+            self._rows = [{"box": self.T_box[k], "tcp": list(self.T_tcp[k]),
+                           "forces_true": self.F[k].tolist(), "torque": list(self.tau[k]),
+                           "support_force": float(self.support[k])} for k in range(self.n)]
+        return self._rows
 
