@@ -181,3 +181,20 @@ def test_same_seed_gives_a_bit_identical_calibration_with_dh_and_encoder_errors(
     np.testing.assert_array_equal(a.arm.a, b.arm.a)
     assert a.position_error_mm == b.position_error_mm
     assert a.observable_error_mm == b.observable_error_mm
+
+
+def test_the_floor_under_the_marker_is_removed_and_the_marker_kept():
+    from coopkin.vision.handeye_sim import floor_pixels
+
+    rng = np.random.default_rng(0)
+    up = np.array([0.0, -np.sin(0.5), -np.cos(0.5)])  # a camera looking down 30 deg (y down, z ahead)
+    e1 = np.array([1.0, 0.0, 0.0])
+    e2 = np.cross(up, e1)
+    floor = rng.uniform(-0.25, 0.25, (4000, 2)) @ np.array([e1, e2]) + [0.0, 0.0, 1.3]
+    floor += rng.normal(0, 0.001, floor.shape) * up  # 1 mm depth noise
+    marker = rng.uniform(-0.08, 0.08, (2000, 3)) + [0.0, 0.0, 1.3] + 0.12 * up
+    pts = np.concatenate([floor, marker])[:, None, :]
+    drop = floor_pixels(pts, np.ones(pts.shape[:2], bool), up)[:, 0]
+    assert drop[:4000].mean() > 0.99 and drop[4000:].mean() < 0.02
+    alone = marker[:, None, :]  # no floor in view: nothing is taken for one
+    assert not floor_pixels(alone, np.ones(alone.shape[:2], bool), up).any()

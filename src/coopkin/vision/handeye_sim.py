@@ -342,15 +342,14 @@ def simulate_calibration(setup: CalibrationSetup | None = None) -> SimCalibratio
         r = radius if correction is None else float(np.linalg.norm(_L_BLOCK_HALF)) + CORRECTED_MARGIN
         frame = _mask_near(camera.capture(float(tried)), prior[:3, 3], r, up)
         T_camera_marker = localize_marker(localizer, frame, prior, from_prior=setup.marker_from_prior,
-                                          at_prior=correction is not None,
+                                          at_prior=setup.marker_from_prior and correction is not None,
                                           **({} if correction is None else {"max_deviation": AGREE}))
         if T_camera_marker is not None:
             true = transform_inverse(T_base_camera_true) @ forward_kinematics(built, q) @ T_tool_marker
             found.append((forward_kinematics(model, q_read), T_camera_marker, q_read, true, T_cm))
             correction = correction if correction is not None else _consensus(found)
     kept = _consistent(found, correction)
-    A, B, Q_read, B_true = ([f[k] for f in kept] for k in range(4))
-    A, B, B_true, Q_read = np.array(A), np.array(B), np.array(B_true), np.array(Q_read)
+    A, B, Q_read, B_true = (np.array([f[k] for f in kept]) for k in range(4))
     result, arm = calibrate(A, B, setup.method), model
     if setup.estimate_dh:
         result, arm = _with_kinematics(result, model, Q_read, B, setup.dh_prior)
