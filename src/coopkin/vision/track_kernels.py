@@ -95,16 +95,30 @@ def icp_grid(source: np.ndarray, grid: ClosestPointGrid, points: np.ndarray, nor
 
 
 @njit(cache=True)
-def _exp_se3(x):  # pragma: no cover - compiled
-    """4x4 transform of a step (rotation vector, translation) as the ICP applies it (R, then + t)."""
-    T = np.eye(4)
+def _apply_step(x, T):  # pragma: no cover - compiled
+    """[exp(x[:3]), x[3:]] T: the step (rotation vector, translation) as the ICP applies it (R,
+    then + t), on the left of the 4x4 transform T (Rodrigues' formula, written out)."""
     th = np.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2)
+    R = np.eye(3)
     if th > 1e-12:
-        k = x[:3] / th
-        K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-        T[:3, :3] = np.eye(3) + np.sin(th) * K + (1.0 - np.cos(th)) * (K @ K)
-    T[:3, 3] = x[3:]
-    return T
+        k0, k1, k2 = x[0] / th, x[1] / th, x[2] / th
+        s, c = np.sin(th), 1.0 - np.cos(th)
+        R[0, 0] = 1.0 - c * (k1 * k1 + k2 * k2)
+        R[1, 1] = 1.0 - c * (k0 * k0 + k2 * k2)
+        R[2, 2] = 1.0 - c * (k0 * k0 + k1 * k1)
+        R[0, 1] = -s * k2 + c * k0 * k1
+        R[1, 0] = s * k2 + c * k0 * k1
+        R[0, 2] = s * k1 + c * k0 * k2
+        R[2, 0] = -s * k1 + c * k0 * k2
+        R[1, 2] = -s * k0 + c * k1 * k2
+        R[2, 1] = s * k0 + c * k1 * k2
+    out = np.zeros((4, 4))
+    out[3, 3] = 1.0
+    for i in range(3):
+        for j in range(4):
+            out[i, j] = R[i, 0] * T[0, j] + R[i, 1] * T[1, j] + R[i, 2] * T[2, j]
+        out[i, 3] += x[3 + i]
+    return out
 
 
 @njit(cache=True)
@@ -182,7 +196,7 @@ def _icp_kernel(src, grid, lo, cell, mp, mn, T0, dist, iterations, c, tol):  # p
         if used < 6:
             break
         x = _solve_spd(H, g)
-        T = _exp_se3(x) @ T
+        T = _apply_step(x, T)
         if np.sqrt((x**2).sum()) < tol:
             break
     return T, H, sw, swr
