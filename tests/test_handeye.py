@@ -162,13 +162,16 @@ def test_simulated_calibration_meets_the_target_with_kinect_noise():
     print("\n".join(lines))
     assert sim.position_error_mm <= 2.0 and sim.rotation_error_deg <= 0.2
     assert he.transform_error(sim.T_base_camera, sim.T_base_camera_true)[0] == sim.position_error_mm
-    # Outliers are views beyond 3x the median residual: 15 of 20 were kept with ray-cast frames (0.77 mm),
-    # 13 with rendered ones, whose smaller median residual makes the bound tighter (0.43 mm).
-    assert sim.views_found == 20 and sim.views_used >= 13
+    # Outliers are views beyond 3x the median residual, a bound that tightens as the frames get cleaner
+    # (16 of 20 kept on ray-cast frames, 12 on rendered ones, 0.35 / 0.33 mm): at least half are kept,
+    # and every view rejected was localized worse than the median kept one.
+    assert sim.views_found == 20 and sim.views_used >= 10
     assert cal.residual_mm.shape == (sim.views_found,) and np.median(cal.residual_mm) < 1.0
     loc = np.array([he.transform_error(b, t) for b, t in zip(sim.T_camera_marker, sim.T_camera_marker_true,
                                                              strict=True)])
     assert np.median(loc[:, 0]) < 2.0 and np.median(loc[:, 1]) < 0.5
+    kept = cal.inliers
+    assert loc[~kept, 0].min() > np.median(loc[kept, 0])
 
 
 def test_same_seed_gives_a_bit_identical_calibration_with_dh_and_encoder_errors():
