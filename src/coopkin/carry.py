@@ -22,6 +22,7 @@ import numpy as np
 from .errors import ConfigError, SafetyStop, UnreachableError
 from .guards import TouchdownDetector, carried_load, touching
 from .kinematics.inverse import ik_ur_all
+from .pad_alignment import PadAlignment
 from .spatial import make_transform
 from .squeeze import SqueezeController
 from .team import ObjectTarget, Team
@@ -45,7 +46,10 @@ class GraspParams:
     while the object rests on its support (:mod:`coopkin.squeeze`); ``touchdown_fraction``: the
     support has taken the object when the pads carry less than this fraction of the load they
     carried as the place phase began; ``place_search``: how far below the planned end the object is
-    lowered (at ``search_speed``) to find its support."""
+    lowered (at ``search_speed``) to find its support; ``tilt_gain`` [rad/(m s)] and ``max_tilt``
+    [rad]: how fast and how far each pad turns to sit flat on its face once it touches it
+    (:mod:`coopkin.pad_alignment`; needs the sensors' torques; gain 0: the pads keep their
+    orientation)."""
 
     squeeze_force: float | tuple[float, ...] = 15.0
     force_gain: float = 1e-4
@@ -69,6 +73,8 @@ class GraspParams:
     search_speed: float = 0.01
     touchdown_fraction: float = 0.5
     place_search: float = 0.01
+    tilt_gain: float = 1.0
+    max_tilt: float = 0.05
 
     def __post_init__(self) -> None:
         for name in ("squeeze_force", "force_gain", "max_depth", "approach_time", "pregrasp_time",
@@ -82,6 +88,10 @@ class GraspParams:
         if not 0 <= self.squeeze_balance <= 1:
             raise ConfigError(f"grasp parameter squeeze_balance must be in [0, 1], got "
                               f"{self.squeeze_balance}")
+        for name in ("tilt_gain", "max_tilt"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ConfigError(f"grasp parameter {name} must be finite and >= 0, got {v}")
         if not 0 < self.touchdown_fraction < 1:
             raise ConfigError(f"grasp parameter touchdown_fraction must be in (0, 1), got "
                               f"{self.touchdown_fraction}")
@@ -168,6 +178,8 @@ class CarryRunner:
         self.squeeze = SqueezeController(-team.normals, sticks[:, :3, 3], params.squeeze_force,
                                          params.force_gain, params.force_integral_gain, params.max_depth,
                                          per_pad=True)
+        self.align = PadAlignment(len(team.members), params.tilt_gain, params.max_tilt)
+        self._tilts: np.ndarray | None = None  # the pads' turn to sit flat (none before contact)
 
     def start_configurations(self, T_world_object: np.ndarray,
                              seeds: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -236,7 +248,7 @@ class CarryRunner:
         current one (logged, scored; the same when nothing is compensated)."""
         states = self.team.read()
         self._states = states
-        results = self.team.step(states, ObjectTarget(T_obj, twist_obj, standoffs, rates))
+        results = self.team.step(states, ObjectTarget(T_obj, twist_obj, standoffs, rates, self._tilts))
         self._record(phase, T_obj if T_obj_now is None else T_obj_now, forces, standoffs, states, results)
         self.t += self.team.period
 
@@ -248,6 +260,11 @@ class CarryRunner:
 
     def _force_standoffs(self, forces: np.ndarray) -> np.ndarray:
         return -self.squeeze.update(forces, self.team.period)
+
+    def _align(self) -> None:
+        """Turn every touching pad towards sitting flat on its face (needs the sensed torques)."""
+        if self.wrenches is not None and self.params.tilt_gain > 0:
+            self._tilts = self.align.update(self.wrenches(), self.params.touch_force, self.team.period)
 
     def run(self, T_world_object0: np.ndarray, obj_phases: Sequence[tuple[str, Trajectory]]) -> CarryLog:
         """Execute every phase; the arms are stopped however it ends. A lost contact or a failed
@@ -317,6 +334,7 @@ class CarryRunner:
                 arm = self.team.members[int(np.argmax(lost))].name
                 raise GraspError(f"contact lost on {arm} during {name} at t = {self.t:.3f} s "
                                  f"(normal force {F.min():.2f} N): both arms stopped")
+            self._align()
             self._tick(name, T, twist, self._force_standoffs(F), zeros, F, T_now)
 
         for i, (name, traj) in enumerate(obj_phases):
@@ -374,6 +392,7 @@ class CarryRunner:
                 self.squeeze.reset(depth, center=depth)
                 return
             depth = self.squeeze.update(F, dt, balance=p.squeeze_balance)
+            self._align()
             self._tick("squeeze", T_obj, np.zeros(6), -depth, np.zeros(n), F)
         i = int(np.argmin(np.abs(F - target) <= tolerance))
         raise GraspError(f"squeeze did not reach {np.round(p.squeeze_force, 1)} N within "

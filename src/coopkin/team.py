@@ -28,7 +28,7 @@ from .errors import ConfigError, CoopkinError, SafetyStop
 from .fusion import ObjectPoseFusion
 from .monitor import TeamLimitCheck
 from .robots.base import Robot, RobotState
-from .spatial import transform_inverse
+from .spatial import rotvec_to_matrix, transform_inverse
 
 COORDINATIONS = ("sticks", "cooperative")
 
@@ -76,12 +76,15 @@ def _gains_of(members: Sequence[Member]) -> CooperativeGains:
 
 class ObjectTarget(NamedTuple):
     """The object reference of one period: pose and twist (v [m/s], omega [rad/s], world axes), and
-    each pad's standoff outside its face [m] (negative: pressed in) with its rate [m/s]."""
+    each pad's standoff outside its face [m] (negative: pressed in) with its rate [m/s]; ``tilts``
+    (M, 3) [rad]: each pad turned about its contact face's centre (rotation vectors in its TCP
+    frame, :mod:`coopkin.pad_alignment`; None: none)."""
 
     T_world_object: np.ndarray
     twist_world_object: np.ndarray
     standoffs: np.ndarray
     standoff_rates: np.ndarray
+    tilts: np.ndarray | None = None
 
 
 class Team:
@@ -146,17 +149,20 @@ class Team:
         S[:, :3, 3] += np.asarray(standoffs, float)[:, None] * self._normals[i]
         return S
 
-    def sticks(self, standoffs: Sequence[float]) -> np.ndarray:
-        """Every arm's stick (M, 4, 4) at ``standoffs`` [m]."""
+    def sticks(self, standoffs: Sequence[float], tilts: np.ndarray | None = None) -> np.ndarray:
+        """Every arm's stick (M, 4, 4) at ``standoffs`` [m], each TCP turned by its ``tilts`` (M, 3)
+        [rad, rotation vectors in the TCP frame] about its own origin."""
         S = self._sticks.copy()
         S[:, :3, 3] += np.asarray(standoffs, float)[:, None] * self._normals
+        if tilts is not None:
+            S[:, :3, :3] = S[:, :3, :3] @ np.array([rotvec_to_matrix(t) for t in tilts])
         return S
 
     def tcp_targets(self, target: ObjectTarget) -> list[TaskTarget]:
         """Each arm's target in its base frame (eq. 4.6) with its twist: the rigid-body map of the
         object's twist plus the standoff's rate along the face normal."""
         T_w, twist_w = object_to_tcp(target.T_world_object, target.twist_world_object,
-                                     self.sticks(target.standoffs),
+                                     self.sticks(target.standoffs, target.tilts),
                                      np.asarray(target.standoff_rates, float)[:, None] * self._normals)
         out = []
         for i, m in enumerate(self.members):
@@ -211,7 +217,7 @@ class Team:
 
     def _cooperative(self, states: Sequence[RobotState], target: ObjectTarget) -> list[StepResult]:
         T_base_tcps = np.array([s.T_base_tcp for s in states])
-        sticks = self.sticks(target.standoffs)
+        sticks = self.sticks(target.standoffs, target.tilts)
         rates = np.asarray(target.standoff_rates, float)[:, None] * self._normals
         fusion = self.fusion
         estimate = None if fusion is None else (lambda T: fusion.fuse(T, states[0].t))

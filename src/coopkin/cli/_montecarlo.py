@@ -7,6 +7,7 @@ import argparse
 import json
 import logging
 from dataclasses import fields, replace
+from pathlib import Path
 
 from ._common import EXIT_OK, EXIT_TARGET_MISSED, refuse
 
@@ -77,8 +78,14 @@ def setup_from(args: argparse.Namespace):
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--trials", type=int, default=100, help="number of trials (default: %(default)s)")
+    parser.add_argument("--trials", type=int, default=None, help="number of trials (default: 100)")
     add_ray(parser)
+    parser.add_argument("--first-trial", type=int, default=None, metavar="F",
+                        help="run trials F..F+N-1 of the run seeded --seed (each the same draw as in one "
+                             "run), a chunk for --merge (default: 0)")
+    parser.add_argument("--merge", nargs="+", type=Path, default=None, metavar="DIR",
+                        help="write into --out the table, summary and figures of one run from its chunks' "
+                             "folders (their trials 0..N-1 once each; seed and spread from the chunks)")
     parser.add_argument("--replay-trial", type=int, default=None, metavar="K",
                         help="rerun trial K alone in this process (same --seed and --trials as the run)")
     parser.add_argument("--log", action="store_true",
@@ -88,6 +95,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from ..robustness import montecarlo
 
+    if args.merge is not None:
+        given = {"--trials": args.trials, "--first-trial": args.first_trial,
+                 "--replay-trial": args.replay_trial, "--workers": args.workers,
+                 "--ray-address": args.ray_address, "--cell": args.cell, "--arm": args.arm,
+                 "--run": args.run, "--spread": args.spread or None, "--log": args.log or None,
+                 "--seed": args.seed or None}
+        if any(v is not None for v in given.values()):
+            refuse("--merge only combines finished chunks (their seed, spread and setup): "
+                   f"{', '.join(k for k, v in given.items() if v is not None)} do not apply")
+        return _report(montecarlo.merge(args.merge, args.out, args.format), args)
+    args.trials = 100 if args.trials is None else args.trials
     if args.trials < 1:
         refuse(f"--trials must be >= 1, got {args.trials}")
     if args.replay_trial is not None and (args.workers is not None or args.ray_address is not None):
@@ -95,13 +113,18 @@ def main(args: argparse.Namespace) -> int:
     spread = spread_from(args.spread)
     setup = setup_from(args)
     s = montecarlo.run(setup, spread, args.trials, args.seed, args.out, workers=args.workers,
-                       address=args.ray_address, fmt=args.format, replay=args.replay_trial, mcap=args.log)
+                       address=args.ray_address, fmt=args.format, replay=args.replay_trial, mcap=args.log,
+                       first=args.first_trial or 0)
     if args.replay_trial is not None:
         row = s["replay"]
         print(json.dumps({k: v for k, v in row.items() if not k.endswith("_wall_s")}, default=str))
         return EXIT_OK if row["status"] == "ok" else EXIT_TARGET_MISSED
+    return _report(s, args)
+
+
+def _report(s: dict, args: argparse.Namespace) -> int:
     e = s["object_error_peak_mm"]
-    print(f"montecarlo: {s['trials']} trials (seed {args.seed}, {s['workers']} workers): "
+    print(f"montecarlo: {s['trials']} trials (seed {s['seed']}, {s['workers']} workers): "
           f"{s['ok']} ok, "
           f"drop rate {s['drop_rate']:.3f}, contact-loss rate {s['contact_loss_rate']:.3f}, "
           f"{s['stopped']} stopped, {s['refused']} refused, {s['failed_or_timeout']} failed, "
@@ -114,4 +137,7 @@ def main(args: argparse.Namespace) -> int:
           "and figures")
     for f in s["failures"][:10]:
         log.info("trial %s (seed %s) %s: %s", f["trial"], f["seed"], f["status"], f["message"])
-    return EXIT_OK if s["ok"] == s["trials"] else EXIT_TARGET_MISSED
+    for f in s["contact_losses"][:10]:
+        log.info("trial %s (seed %s): a pad's true force reached 0 while held (delay %s cycles)",
+                 f["trial"], f["seed"], f["delay_cycles"])
+    return EXIT_OK if s["ok"] == s["trials"] and not s["contact_losses"] else EXIT_TARGET_MISSED

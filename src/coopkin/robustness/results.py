@@ -65,7 +65,8 @@ def _pct(v: np.ndarray) -> dict[str, float | None]:
 
 
 def summarize(rows: Sequence[dict]) -> dict:
-    """Rates and distributions over the trials; ``failures`` lists every trial that was not ``ok``."""
+    """Rates and distributions over the trials; ``failures`` lists every trial that was not ``ok``,
+    ``contact_losses`` every trial in which a pad's true force reached 0 while it held the object."""
     n = len(rows)
     ran = [r for r in rows if r.get("status") in ("ok", "stopped", "dropped")]
     margin = _values(ran, "min_squeeze_margin")
@@ -88,6 +89,8 @@ def summarize(rows: Sequence[dict]) -> dict:
                     f"{sum(r.get('delay_cycles') == d for r in rows)}" for d in delays},
         "failures": [{"trial": r.get("trial"), "seed": r.get("seed"), "status": r.get("status"),
                       "message": r.get("message", "")} for r in rows if r.get("status") != "ok"],
+        "contact_losses": [{"trial": r.get("trial"), "seed": r.get("seed"), "status": r.get("status"),
+                            "delay_cycles": r.get("delay_cycles")} for r in rows if r.get("contact_lost")],
     }
 
 

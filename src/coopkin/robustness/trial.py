@@ -21,6 +21,7 @@ from ..ftsensor import SENSORS
 from ..robots.latency import LatencyModel
 from ..sim.contacts import ContactForces
 from ..sim.scene import PadSpec, SceneSpec
+from ..spatial import quaternion_to_matrix
 from .perturbation import Perturbation, Spread, draw
 
 HELD = ("lift-off", "carry", "place")
@@ -116,7 +117,8 @@ class TrialSetup:
 class _Recorder:
     """Preallocated per-period ground truth, filled by the runner's observer."""
 
-    def __init__(self, world, names: list[str], n: int, deadline: float, inner=None) -> None:
+    def __init__(self, world, names: list[str], n: int, deadline: float, normals: np.ndarray,
+                 inner=None) -> None:
         self.inner = inner  # the runner's own observer (box and TCP poses), kept only for a log
         m, self.d = world.mj_model, world.mj_data
         self.pads = ContactForces(m, self.d, [(f"{a}_pad", ["box_geom"]) for a in names])
@@ -128,6 +130,8 @@ class _Recorder:
         self.qadr = np.array([[m.joint(f"{a}_joint{j + 1}").qposadr[0] for j in range(6)] for a in names])
         self.sites = np.array([m.site(f"{a}_tcp").id for a in names])
         self.tcp = np.empty((n, len(names), 3))
+        self.tcp_z = np.empty((n, len(names), 3))
+        self.normals = np.asarray(normals, dtype=float)  # the held faces' outward normals (object frame)
         self.p = np.empty((n, 3))
         self.v = np.empty((n, 3))
         self.quat = np.empty((n, 4))
@@ -146,6 +150,7 @@ class _Recorder:
         self.F[k] = self.pads.read().normal
         self.q[k] = d.qpos[self.qadr]
         self.tcp[k] = d.site_xpos[self.sites]
+        self.tcp_z[k] = d.site_xmat[self.sites][:, 2::3]
         self.k += 1
         return {} if self.inner is None else self.inner()
 
@@ -181,6 +186,9 @@ def _score(setup: TrialSetup, pert: Perturbation, rec: _Recorder, log, model, wo
     w = np.clip(np.abs(rec.quat[:n, 0][held]), 0.0, 1.0)
     rel = rec.p[:n, None, :][held] - rec.tcp[:n][held]  # box centre seen from each pad (world axes)
     slip = np.linalg.norm(rel - rel[0], axis=2).max()
+    R_box = quaternion_to_matrix(rec.quat[:n][held])
+    inward = -np.einsum("nij,mj->nmi", R_box, rec.normals)  # each face's normal into the box (world)
+    tilt = np.arccos(np.clip(np.einsum("nmi,nmi->nm", rec.tcp_z[:n][held], inward), -1.0, 1.0))
     fell = bool(np.any(rec.p[:n, 2][held] < p_d[held, 2] - DROP_HEIGHT))
     if log.stopped:
         z_ref = p_d[held][-1, 2]
@@ -200,6 +208,7 @@ def _score(setup: TrialSetup, pert: Perturbation, rec: _Recorder, log, model, wo
         "min_normal_force_n": float(F.min()),
         "min_squeeze_margin": float(margin.min()),
         "slip_peak_mm": float(1e3 * slip),
+        "pad_face_angle_peak_deg": float(np.degrees(tilt.max())),
     })
     return out
 
@@ -257,7 +266,7 @@ def trial(setup: TrialSetup, perturbation: Perturbation, seed: int, mcap: Path |
     world, team, runner = cw.world, cw.team, cw.runner
     names = [m.name for m in team.members]
     rec = _Recorder(world, names, _planned_periods(setup, cw.phases), t0 + setup.time_limit_s,
-                    inner=runner.observe if mcap is not None else None)
+                    team.normals, inner=runner.observe if mcap is not None else None)
     runner.observe = rec
     t_build = time.perf_counter()
     try:

@@ -1,0 +1,56 @@
+"""Centre-of-pressure admittance: each pad turns about its contact face's centre until it sits flat
+on the object's face.
+
+A flat, rigid pad that meets its face at a small angle (base-pose or encoder errors the controller
+does not know) touches it on an edge or a corner only: the grasp then holds on a point, about which
+the object can pivot out of the pads. The pad's force/torque sensor, whose frame is the TCP at the
+centre of the pad's contact face, sees where it touches: with the object pushing the pad back by
+F (along -z) at the point r = (r_x, r_y) of the face, the torque about the TCP is
+tau = (-F r_y, F r_x). Turning the pad at the rate omega = k (tau_x, tau_y) / F = k (-r_y, r_x)
+(about its own x and y axes) moves the touching point away from the face, omega x r has z = -k |r|^2,
+and brings the opposite side in, until the centre of pressure is at the pad's centre (tau = 0): the
+pad yields to the torque the object puts on it, as a compliant wrist would. Each pad's tilt stays
+within ``max_tilt`` of its nominal orientation (no integration towards the bound it is held at) and
+changes only while the pad is in contact."""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from .errors import ConfigError
+
+
+def centre_of_pressure(wrenches: npt.ArrayLike, min_force: npt.ArrayLike) -> np.ndarray:
+    """Where each pad touches its face (M, 2) [m, TCP x and y] from its sensed wrench (M, 6) (the
+    object's force and torque on the pad, TCP frame); zero where the normal force is below
+    ``min_force`` [N]."""
+    w = np.asarray(wrenches, dtype=float)
+    F = -w[:, 2]
+    touching = np.asarray(min_force, dtype=float) <= F
+    safe = np.where(touching, F, 1.0)
+    return np.where(touching[:, None], np.stack([w[:, 4], -w[:, 3]], axis=1) / safe[:, None], 0.0)
+
+
+class PadAlignment:
+    """The tilts (M, 3) [rad, rotation vectors in each TCP frame, z = 0] that turn the pads flat on
+    their faces; ``gain`` [rad/(m s)]: turning rate per metre of centre-of-pressure offset;
+    ``max_tilt`` [rad]: the largest tilt about either axis."""
+
+    def __init__(self, n_pads: int, gain: float, max_tilt: float) -> None:
+        for name, v in (("gain", gain), ("max tilt", max_tilt)):
+            if not (np.isfinite(v) and v >= 0):
+                raise ConfigError(f"pad alignment {name} must be finite and >= 0, got {v}")
+        self.gain, self.max_tilt = float(gain), float(max_tilt)
+        self.tilts = np.zeros((n_pads, 3))
+
+    def update(self, wrenches: npt.ArrayLike, min_force: npt.ArrayLike, dt: float) -> np.ndarray:
+        """Advance by ``dt`` [s] on this period's sensed wrenches (M, 6); pads sensing less than
+        ``min_force`` [N] hold their tilt. Returns the tilts (M, 3)."""
+        c = centre_of_pressure(wrenches, min_force)
+        rate = self.gain * np.stack([-c[:, 1], c[:, 0]], axis=1)
+        tilt = self.tilts[:, :2]
+        trial = tilt + rate * dt
+        held = ((trial > self.max_tilt) & (rate > 0)) | ((trial < -self.max_tilt) & (rate < 0))
+        self.tilts[:, :2] = np.clip(np.where(held, tilt, trial), -self.max_tilt, self.max_tilt)
+        return self.tilts.copy()
