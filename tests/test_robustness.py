@@ -166,3 +166,36 @@ def test_sweep_points_and_their_refusals():
         sweep.random_points(["kp=8:2"], 3, 0)
     assert main(["sweep", "--random", "kp=2:8"]) == 2  # --samples missing
     assert main(["sweep", "--grid", "kp=-1"]) == 2  # refused by the gain check before Ray starts
+
+
+def test_chunks_are_the_trials_of_one_run_and_merge_into_its_table(tmp_path):
+    from coopkin.robustness import montecarlo
+
+    whole = plan(SHORT, Spread(), 5, seed=7)
+    chunk = plan(SHORT, Spread(), 3, seed=7, first=2)
+    assert [c[1:] for c in chunk] == [c[1:] for c in whole[2:]]
+    meta = {"seed": 7, "spread": Spread().as_dict(), "setup": SHORT.describe(), "workers": 2,
+            "ray_startup_wall_s": 1.0, "trials_wall_s": 10.0}
+    rows = [{"trial": k, "seed": 7, "status": "ok" if k != 3 else "dropped", "dropped": k == 3,
+             "contact_lost": k in (1, 3), "delay_cycles": k % 4, "object_error_peak_mm": 1.0 + k,
+             "min_squeeze_margin": 2.0 - 0.1 * k, "min_normal_force_n": 10.0} for k in range(5)]
+    for name, part in (("a", rows[2:]), ("b", rows[:2])):
+        montecarlo._write(part, tmp_path / name, "csv", {**meta, "first_trial": part[0]["trial"]})
+    merged = montecarlo.merge([tmp_path / "a", tmp_path / "b"], tmp_path / "all", "csv")
+    table = read_table(tmp_path / "all" / "trials.csv")
+    assert [(r["trial"], r["status"], r["contact_lost"]) for r in table] == [
+        (r["trial"], r["status"], r["contact_lost"]) for r in rows]
+    expected = summarize(rows)
+    assert {k: merged[k] for k in expected} == expected
+    assert merged["trials_wall_s"] == 20.0 and [c["first_trial"] for c in merged["chunks"]] == [2, 0]
+    assert [f["trial"] for f in merged["contact_losses"]] == [1, 3]
+    with pytest.raises(ConfigError, match="missing"):
+        montecarlo.merge([tmp_path / "a"], tmp_path / "x")
+    with pytest.raises(ConfigError, match="repeat"):
+        montecarlo.merge([tmp_path / "a", tmp_path / "b", tmp_path / "a"], tmp_path / "x")
+    montecarlo._write(rows[:2], tmp_path / "c", "csv", {**meta, "seed": 8, "first_trial": 0})
+    with pytest.raises(ConfigError, match="seed"):
+        montecarlo.merge([tmp_path / "a", tmp_path / "c"], tmp_path / "x")
+    assert main(["experiment", "montecarlo", "--merge", str(tmp_path / "a"), "--trials", "5"]) == 2
+    assert main(["experiment", "montecarlo", "--merge", str(tmp_path / "nothing")]) == 2
+    assert main(["experiment", "montecarlo", "--trials", "2", "--first-trial", "-1"]) == 2

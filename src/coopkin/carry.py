@@ -10,7 +10,10 @@ encoder and object-size errors): a pad that touches its face during the pre-gras
 squeeze seeks each face within ``search_depth`` of the model's, regulating each pad's own force
 while the object rests on its support; and, with the sensors' wrenches, the place phase stops
 lowering once the support has taken the object (or lowers on slowly, up to ``place_search``, until
-it has) :mod:`coopkin.guards`."""
+it has) :mod:`coopkin.guards`. From the squeeze to the release each touching pad also turns about
+its contact face's centre until its sensed centre of pressure is there, so that it sits flat on its
+face rather than on an edge (:mod:`coopkin.pad_alignment`); the pre-motion check follows the
+untilted reference, the tilt being bounded by ``max_tilt``."""
 
 from __future__ import annotations
 

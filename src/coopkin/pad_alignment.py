@@ -9,9 +9,9 @@ F (along -z) at the point r = (r_x, r_y) of the face, the torque about the TCP i
 tau = (-F r_y, F r_x). Turning the pad at the rate omega = k (tau_x, tau_y) / F = k (-r_y, r_x)
 (about its own x and y axes) moves the touching point away from the face, omega x r has z = -k |r|^2,
 and brings the opposite side in, until the centre of pressure is at the pad's centre (tau = 0): the
-pad yields to the torque the object puts on it, as a compliant wrist would. Each pad's tilt stays
-within ``max_tilt`` of its nominal orientation (no integration towards the bound it is held at) and
-changes only while the pad is in contact."""
+pad yields to the torque the object puts on it, as a compliant wrist would. Each pad's tilt is the
+integral of that rate, clipped to ``max_tilt`` about either axis (so it leaves the bound as soon as
+the torque reverses), and changes only while the pad is in contact."""
 
 from __future__ import annotations
 
@@ -49,8 +49,5 @@ class PadAlignment:
         ``min_force`` [N] hold their tilt. Returns the tilts (M, 3)."""
         c = centre_of_pressure(wrenches, min_force)
         rate = self.gain * np.stack([-c[:, 1], c[:, 0]], axis=1)
-        tilt = self.tilts[:, :2]
-        trial = tilt + rate * dt
-        held = ((trial > self.max_tilt) & (rate > 0)) | ((trial < -self.max_tilt) & (rate < 0))
-        self.tilts[:, :2] = np.clip(np.where(held, tilt, trial), -self.max_tilt, self.max_tilt)
+        self.tilts[:, :2] = np.clip(self.tilts[:, :2] + rate * dt, -self.max_tilt, self.max_tilt)
         return self.tilts.copy()

@@ -1,0 +1,67 @@
+"""The pads' centre-of-pressure admittance: where a pad touches, which way it turns, its bound, and
+(in a perturbed world) that it brings a pad meeting its face at an angle flat on it."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from coopkin.errors import ConfigError
+from coopkin.experiments.dual_arm import RunSpec
+from coopkin.pad_alignment import PadAlignment, centre_of_pressure
+from coopkin.robustness import Spread, TrialSetup, draw, trial
+from coopkin.spatial import rotvec_to_matrix
+
+
+def _wrench(r, F):
+    """The object's wrench on a pad pushed back by F [N] at the point r (TCP x, y) of its face."""
+    f = np.array([0.0, 0.0, -F])
+    return np.concatenate([f, np.cross([r[0], r[1], 0.0], f)])
+
+
+def test_centre_of_pressure_is_where_the_pad_touches():
+    w = np.array([_wrench((0.02, -0.03), 15.0), _wrench((-0.01, 0.005), 8.0), _wrench((0.03, 0.03), 0.5)])
+    c = centre_of_pressure(w, min_force=3.0)
+    np.testing.assert_allclose(c[:2], [[0.02, -0.03], [-0.01, 0.005]], atol=1e-12)
+    np.testing.assert_array_equal(c[2], [0.0, 0.0])  # below the contact force: not touching
+
+
+@pytest.mark.parametrize("r", [(0.03, 0.0), (0.0, -0.03), (0.03, 0.03), (-0.02, 0.01)])
+def test_a_pad_turns_its_touching_point_away_from_the_face(r):
+    align = PadAlignment(1, gain=1.0, max_tilt=0.05)
+    tilt = align.update(np.array([_wrench(r, 15.0)]), 3.0, 0.008)[0]
+    assert tilt[2] == 0.0  # never about the contact normal
+    p = np.array([r[0], r[1], 0.0])
+    dz = (rotvec_to_matrix(tilt) @ p - p)[2]
+    assert dz < 0  # the touching point leaves the face (TCP z points into it), the far side comes in
+    np.testing.assert_allclose(dz, -1.0 * 0.008 * (r[0] ** 2 + r[1] ** 2), rtol=1e-3)
+
+
+def test_tilt_is_bounded_without_windup_and_held_out_of_contact():
+    align = PadAlignment(1, gain=10.0, max_tilt=0.01)
+    corner = np.array([_wrench((0.03, 0.0), 15.0)])
+    for _ in range(200):
+        tilt = align.update(corner, 3.0, 0.008)
+    np.testing.assert_allclose(tilt[0], [0.0, 0.01, 0.0])
+    back = align.update(np.array([_wrench((-0.03, 0.0), 15.0)]), 3.0, 0.008)
+    assert back[0, 1] == pytest.approx(0.01 - 10.0 * 0.03 * 0.008)  # leaves the bound at once
+    np.testing.assert_array_equal(align.update(np.array([_wrench((0.03, 0.0), 1.0)]), 3.0, 0.008), back)
+    with pytest.raises(ConfigError, match="gain"):
+        PadAlignment(2, gain=-1.0, max_tilt=0.01)
+
+
+def test_pads_sit_flat_on_faces_the_bases_turn_away_from():
+    """arm1's base turned 0.4 deg about two axes (unknown to the controller): with the admittance
+    its pad ends flat on its face while held; with the pads' orientation fixed it stays tilted."""
+    short = TrialSetup(run=RunSpec("short", "3 cm lift", 0.0, 0.03, 0.0))
+    nominal = draw(Spread.none(), short.scene(), np.random.default_rng(0))
+    a = np.radians(0.4)
+    pert = dataclasses.replace(nominal, base_error=((0.0, 0.0, 0.0, 0.0, a, a), (0.0,) * 6))
+    angles = {}
+    for gain in (0.0, 1.0):
+        setup = dataclasses.replace(short, params=dataclasses.replace(short.grasp(), tilt_gain=gain))
+        row = trial(setup, pert, 0)
+        assert row["status"] == "ok" and not row["contact_lost"], row["message"]
+        angles[gain] = row["pad_face_angle_peak_deg"]
+    assert angles[0.0] > 0.3
+    assert angles[1.0] < 0.5 * angles[0.0]
