@@ -49,8 +49,9 @@ class GraspParams:
     while the object rests on its support (:mod:`coopkin.squeeze`); ``touchdown_fraction``: the
     support has taken the object when the pads carry less than this fraction of the load they
     carried as the place phase began; ``place_search``: how far below the planned end the object is
-    lowered (at ``search_speed``) to find its support; ``tilt_gain`` [rad/(m s)] and ``max_tilt``
-    [rad]: how fast and how far each pad turns to sit flat on its face once it touches it
+    lowered (at ``search_speed``) to find its support; ``tilt_gain`` [rad/(m s)], ``max_tilt``
+    [rad] and ``flat_radius`` [m]: how fast and how far each pad turns to sit flat on its face once
+    it touches it, and how near its centre the sensed centre of pressure must be for flat
     (:mod:`coopkin.pad_alignment`; needs the sensors' torques; gain 0: the pads keep their
     orientation)."""
 
@@ -78,6 +79,7 @@ class GraspParams:
     place_search: float = 0.01
     tilt_gain: float = 1.0
     max_tilt: float = 0.05
+    flat_radius: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("squeeze_force", "force_gain", "max_depth", "approach_time", "pregrasp_time",
@@ -91,7 +93,7 @@ class GraspParams:
         if not 0 <= self.squeeze_balance <= 1:
             raise ConfigError(f"grasp parameter squeeze_balance must be in [0, 1], got "
                               f"{self.squeeze_balance}")
-        for name in ("tilt_gain", "max_tilt"):
+        for name in ("tilt_gain", "max_tilt", "flat_radius"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"grasp parameter {name} must be finite and >= 0, got {v}")
@@ -181,7 +183,8 @@ class CarryRunner:
         self.squeeze = SqueezeController(-team.normals, sticks[:, :3, 3], params.squeeze_force,
                                          params.force_gain, params.force_integral_gain, params.max_depth,
                                          per_pad=True)
-        self.align = PadAlignment(len(team.members), params.tilt_gain, params.max_tilt)
+        self.align = PadAlignment(len(team.members), params.tilt_gain, params.max_tilt,
+                                  params.flat_radius)
         self._tilts: np.ndarray | None = None  # the pads' turn to sit flat (none before contact)
 
     def start_configurations(self, T_world_object: np.ndarray,

@@ -8,8 +8,11 @@ centre of the pad's contact face, sees where it touches: with the object pushing
 F (along -z) at the point r = (r_x, r_y) of the face, the torque about the TCP is
 tau = (-F r_y, F r_x). Turning the pad at the rate omega = k (tau_x, tau_y) / F = k (-r_y, r_x)
 (about its own x and y axes) moves the touching point away from the face, omega x r has z = -k |r|^2,
-and brings the opposite side in, until the centre of pressure is at the pad's centre (tau = 0): the
-pad yields to the torque the object puts on it, as a compliant wrist would. Each pad's tilt is the
+and brings the opposite side in: the pad yields to the torque the object puts on it, as a compliant
+wrist would. It turns until the centre of pressure is within ``flat_radius`` of the pad's centre
+(the rate acts on the offset beyond that radius): near flat, a hundredth of a degree moves the
+centre of pressure of a stiff contact across the whole pad, so a loop that chased the exact centre
+would keep rocking the pad between its edges. Each pad's tilt is the
 integral of that rate, clipped to ``max_tilt`` about either axis (so it leaves the bound as soon as
 the torque reverses), and changes only while the pad is in contact."""
 
@@ -34,20 +37,22 @@ def centre_of_pressure(wrenches: npt.ArrayLike, min_force: npt.ArrayLike) -> np.
 
 class PadAlignment:
     """The tilts (M, 3) [rad, rotation vectors in each TCP frame, z = 0] that turn the pads flat on
-    their faces; ``gain`` [rad/(m s)]: turning rate per metre of centre-of-pressure offset;
-    ``max_tilt`` [rad]: the largest tilt about either axis."""
+    their faces; ``gain`` [rad/(m s)]: turning rate per metre of centre-of-pressure offset beyond
+    ``flat_radius`` [m]; ``max_tilt`` [rad]: the largest tilt about either axis."""
 
-    def __init__(self, n_pads: int, gain: float, max_tilt: float) -> None:
-        for name, v in (("gain", gain), ("max tilt", max_tilt)):
+    def __init__(self, n_pads: int, gain: float, max_tilt: float, flat_radius: float = 0.0) -> None:
+        for name, v in (("gain", gain), ("max tilt", max_tilt), ("flat radius", flat_radius)):
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"pad alignment {name} must be finite and >= 0, got {v}")
-        self.gain, self.max_tilt = float(gain), float(max_tilt)
+        self.gain, self.max_tilt, self.flat_radius = float(gain), float(max_tilt), float(flat_radius)
         self.tilts = np.zeros((n_pads, 3))
 
     def update(self, wrenches: npt.ArrayLike, min_force: npt.ArrayLike, dt: float) -> np.ndarray:
         """Advance by ``dt`` [s] on this period's sensed wrenches (M, 6); pads sensing less than
         ``min_force`` [N] hold their tilt. Returns the tilts (M, 3)."""
         c = centre_of_pressure(wrenches, min_force)
+        r = np.linalg.norm(c, axis=1, keepdims=True)
+        c = c * np.maximum(0.0, 1.0 - self.flat_radius / np.maximum(r, 1e-12))  # the offset beyond it
         rate = self.gain * np.stack([-c[:, 1], c[:, 0]], axis=1)
         self.tilts[:, :2] = np.clip(self.tilts[:, :2] + rate * dt, -self.max_tilt, self.max_tilt)
         return self.tilts.copy()
