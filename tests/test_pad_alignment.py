@@ -28,8 +28,8 @@ def test_centre_of_pressure_is_where_the_pad_touches():
 
 @pytest.mark.parametrize("r", [(0.03, 0.0), (0.0, -0.03), (0.03, 0.03), (-0.02, 0.01)])
 def test_a_pad_turns_its_touching_point_away_from_the_face(r):
-    align = PadAlignment(1, gain=1.0, max_tilt=0.05)
-    tilt = align.update(np.array([_wrench(r, 15.0)]), 3.0, 0.008)[0]
+    align = PadAlignment(1, max_tilt=0.05)
+    tilt = align.update(np.array([_wrench(r, 15.0)]), 3.0, 1.0, 0.008)[0]
     assert tilt[2] == 0.0  # never about the contact normal
     p = np.array([r[0], r[1], 0.0])
     dz = (rotvec_to_matrix(tilt) @ p - p)[2]
@@ -38,16 +38,25 @@ def test_a_pad_turns_its_touching_point_away_from_the_face(r):
 
 
 def test_tilt_is_bounded_without_windup_and_held_out_of_contact():
-    align = PadAlignment(1, gain=10.0, max_tilt=0.01)
+    align = PadAlignment(1, max_tilt=0.01)
     corner = np.array([_wrench((0.03, 0.0), 15.0)])
     for _ in range(200):
-        tilt = align.update(corner, 3.0, 0.008)
+        tilt = align.update(corner, 3.0, 10.0, 0.008)
     np.testing.assert_allclose(tilt[0], [0.0, 0.01, 0.0])
-    back = align.update(np.array([_wrench((-0.03, 0.0), 15.0)]), 3.0, 0.008)
+    back = align.update(np.array([_wrench((-0.03, 0.0), 15.0)]), 3.0, 10.0, 0.008)
     assert back[0, 1] == pytest.approx(0.01 - 10.0 * 0.03 * 0.008)  # leaves the bound at once
-    np.testing.assert_array_equal(align.update(np.array([_wrench((0.03, 0.0), 1.0)]), 3.0, 0.008), back)
+    np.testing.assert_array_equal(align.update(np.array([_wrench((0.03, 0.0), 1.0)]), 3.0, 10.0, 0.008), back)
     with pytest.raises(ConfigError, match="gain"):
-        PadAlignment(2, gain=-1.0, max_tilt=0.01)
+        align.update(corner, 3.0, -1.0, 0.008)
+    with pytest.raises(ConfigError, match="flat radius"):
+        PadAlignment(2, max_tilt=0.01, flat_radius=-0.001)
+
+
+def test_a_pad_whose_centre_of_pressure_is_near_its_centre_is_flat():
+    align = PadAlignment(1, max_tilt=0.05, flat_radius=0.01)
+    assert not align.update(np.array([_wrench((0.006, -0.007), 15.0)]), 3.0, 1.0, 0.008).any()
+    tilt = align.update(np.array([_wrench((0.03, 0.0), 15.0)]), 3.0, 1.0, 0.008)
+    assert tilt[0, 1] == pytest.approx(1.0 * (0.03 - 0.01) * 0.008)  # the offset beyond the radius
 
 
 def test_pads_sit_flat_on_faces_the_bases_turn_away_from():
@@ -58,10 +67,10 @@ def test_pads_sit_flat_on_faces_the_bases_turn_away_from():
     a = np.radians(0.4)
     pert = dataclasses.replace(nominal, base_error=((0.0, 0.0, 0.0, 0.0, a, a), (0.0,) * 6))
     angles = {}
-    for gain in (0.0, 1.0):
-        setup = dataclasses.replace(short, params=dataclasses.replace(short.grasp(), tilt_gain=gain))
-        row = trial(setup, pert, 0)
+    fixed = dataclasses.replace(short.grasp(), tilt_gain=0.0, carry_tilt_gain=0.0)
+    for name, params in (("fixed", fixed), ("aligned", short.grasp())):
+        row = trial(dataclasses.replace(short, params=params), pert, 0)
         assert row["status"] == "ok" and not row["contact_lost"], row["message"]
-        angles[gain] = row["pad_face_angle_peak_deg"]
-    assert angles[0.0] > 0.3
-    assert angles[1.0] < 0.5 * angles[0.0]
+        angles[name] = row["pad_face_angle_peak_deg"]
+    assert angles["fixed"] > 0.3
+    assert angles["aligned"] < 0.5 * angles["fixed"]

@@ -49,10 +49,11 @@ class GraspParams:
     while the object rests on its support (:mod:`coopkin.squeeze`); ``touchdown_fraction``: the
     support has taken the object when the pads carry less than this fraction of the load they
     carried as the place phase began; ``place_search``: how far below the planned end the object is
-    lowered (at ``search_speed``) to find its support; ``tilt_gain`` [rad/(m s)], ``max_tilt``
-    [rad] and ``flat_radius`` [m]: how fast and how far each pad turns to sit flat on its face once
-    it touches it, and how near its centre the sensed centre of pressure must be for flat
-    (:mod:`coopkin.pad_alignment`; needs the sensors' torques; gain 0: the pads keep their
+    lowered (at ``search_speed``) to find its support; ``tilt_gain`` and ``carry_tilt_gain`` [rad/(m
+    s)], ``max_tilt`` [rad] and ``flat_radius`` [m]: how fast each pad turns to sit flat on its face
+    while the object meets its support (squeeze, place) and while it is in the air (lift-off,
+    carry), how far, and how near its centre the sensed centre of pressure must be for flat
+    (:mod:`coopkin.pad_alignment`; needs the sensors' torques; gains 0: the pads keep their
     orientation)."""
 
     squeeze_force: float | tuple[float, ...] = 15.0
@@ -78,6 +79,7 @@ class GraspParams:
     touchdown_fraction: float = 0.5
     place_search: float = 0.01
     tilt_gain: float = 1.0
+    carry_tilt_gain: float = 0.2
     max_tilt: float = 0.05
     flat_radius: float = 0.01
 
@@ -93,7 +95,7 @@ class GraspParams:
         if not 0 <= self.squeeze_balance <= 1:
             raise ConfigError(f"grasp parameter squeeze_balance must be in [0, 1], got "
                               f"{self.squeeze_balance}")
-        for name in ("tilt_gain", "max_tilt", "flat_radius"):
+        for name in ("tilt_gain", "carry_tilt_gain", "max_tilt", "flat_radius"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"grasp parameter {name} must be finite and >= 0, got {v}")
@@ -183,8 +185,7 @@ class CarryRunner:
         self.squeeze = SqueezeController(-team.normals, sticks[:, :3, 3], params.squeeze_force,
                                          params.force_gain, params.force_integral_gain, params.max_depth,
                                          per_pad=True)
-        self.align = PadAlignment(len(team.members), params.tilt_gain, params.max_tilt,
-                                  params.flat_radius)
+        self.align = PadAlignment(len(team.members), params.max_tilt, params.flat_radius)
         self._tilts: np.ndarray | None = None  # the pads' turn to sit flat (none before contact)
 
     def start_configurations(self, T_world_object: np.ndarray,
@@ -267,10 +268,11 @@ class CarryRunner:
     def _force_standoffs(self, forces: np.ndarray) -> np.ndarray:
         return -self.squeeze.update(forces, self.team.period)
 
-    def _align(self) -> None:
-        """Turn every touching pad towards sitting flat on its face (needs the sensed torques)."""
-        if self.wrenches is not None and self.params.tilt_gain > 0:
-            self._tilts = self.align.update(self.wrenches(), self.params.touch_force, self.team.period)
+    def _align(self, gain: float) -> None:
+        """Turn every touching pad at ``gain`` towards sitting flat on its face (needs the sensed
+        torques)."""
+        if self.wrenches is not None and gain > 0:
+            self._tilts = self.align.update(self.wrenches(), self.params.touch_force, gain, self.team.period)
 
     def run(self, T_world_object0: np.ndarray, obj_phases: Sequence[tuple[str, Trajectory]]) -> CarryLog:
         """Execute every phase; the arms are stopped however it ends. A lost contact or a failed
@@ -332,7 +334,7 @@ class CarryRunner:
         zeros = np.zeros(n)
         guard = self.wrenches is not None
 
-        def tick(name: str, T: np.ndarray, twist: np.ndarray, T_now: np.ndarray) -> None:
+        def tick(name: str, T: np.ndarray, twist: np.ndarray, T_now: np.ndarray, place: bool) -> None:
             nonlocal lost
             F = np.asarray(self.forces(), float)
             lost = np.where(lost_below > F, lost + 1, 0)
@@ -340,7 +342,9 @@ class CarryRunner:
                 arm = self.team.members[int(np.argmax(lost))].name
                 raise GraspError(f"contact lost on {arm} during {name} at t = {self.t:.3f} s "
                                  f"(normal force {F.min():.2f} N): both arms stopped")
-            self._align()
+            # Fast where the support meets the object (touchdown), slow in the air: there only the path's
+            # slowly changing kinematic errors need following, and a fast turn would shake the squeeze.
+            self._align(p.tilt_gain if place else p.carry_tilt_gain)
             self._tick(name, T, twist, self._force_standoffs(F), zeros, F, T_now)
 
         for i, (name, traj) in enumerate(obj_phases):
@@ -352,7 +356,7 @@ class CarryRunner:
             last = s.t.shape[0] - 1
             for k in range(s.t.shape[0]):
                 j = min(k + ahead, last)
-                tick(name, poses[j], twists[j], poses[k])
+                tick(name, poses[j], twists[j], poses[k], i == len(obj_phases) - 1)
                 if place and touchdown.update(self._carried_load()):
                     return self._held_pose(poses[k])
                 if self.progress and k % 100 == 0:
@@ -364,7 +368,7 @@ class CarryRunner:
         v = np.array([0.0, 0.0, -p.search_speed, 0.0, 0.0, 0.0])
         for k in range(int(np.ceil(p.place_search / (p.search_speed * dt)))):
             T = make_transform(end.R, end.p + v[:3] * (k + 1) * dt)
-            tick(obj_phases[-1][0], T, v, T)
+            tick(obj_phases[-1][0], T, v, T, True)
             if touchdown.update(self._carried_load()):
                 return self._held_pose(T)
         raise GraspError(f"the support was not found within {1e3 * p.place_search:.0f} mm below the "
@@ -398,7 +402,7 @@ class CarryRunner:
                 self.squeeze.reset(depth, center=depth)
                 return
             depth = self.squeeze.update(F, dt, balance=p.squeeze_balance)
-            self._align()
+            self._align(p.tilt_gain)
             self._tick("squeeze", T_obj, np.zeros(6), -depth, np.zeros(n), F)
         i = int(np.argmin(np.abs(F - target) <= tolerance))
         raise GraspError(f"squeeze did not reach {np.round(p.squeeze_force, 1)} N within "

@@ -37,22 +37,25 @@ def centre_of_pressure(wrenches: npt.ArrayLike, min_force: npt.ArrayLike) -> np.
 
 class PadAlignment:
     """The tilts (M, 3) [rad, rotation vectors in each TCP frame, z = 0] that turn the pads flat on
-    their faces; ``gain`` [rad/(m s)]: turning rate per metre of centre-of-pressure offset beyond
-    ``flat_radius`` [m]; ``max_tilt`` [rad]: the largest tilt about either axis."""
+    their faces; ``max_tilt`` [rad]: the largest tilt about either axis; ``flat_radius`` [m]: how
+    far from the pad's centre its centre of pressure may be for flat."""
 
-    def __init__(self, n_pads: int, gain: float, max_tilt: float, flat_radius: float = 0.0) -> None:
-        for name, v in (("gain", gain), ("max tilt", max_tilt), ("flat radius", flat_radius)):
+    def __init__(self, n_pads: int, max_tilt: float, flat_radius: float = 0.0) -> None:
+        for name, v in (("max tilt", max_tilt), ("flat radius", flat_radius)):
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"pad alignment {name} must be finite and >= 0, got {v}")
-        self.gain, self.max_tilt, self.flat_radius = float(gain), float(max_tilt), float(flat_radius)
+        self.max_tilt, self.flat_radius = float(max_tilt), float(flat_radius)
         self.tilts = np.zeros((n_pads, 3))
 
-    def update(self, wrenches: npt.ArrayLike, min_force: npt.ArrayLike, dt: float) -> np.ndarray:
-        """Advance by ``dt`` [s] on this period's sensed wrenches (M, 6); pads sensing less than
-        ``min_force`` [N] hold their tilt. Returns the tilts (M, 3)."""
+    def update(self, wrenches: npt.ArrayLike, min_force: npt.ArrayLike, gain: float, dt: float) -> np.ndarray:
+        """Advance by ``dt`` [s] on this period's sensed wrenches (M, 6) at ``gain`` [rad/(m s)]:
+        turning rate per metre of centre-of-pressure offset beyond ``flat_radius``; pads sensing
+        less than ``min_force`` [N] hold their tilt. Returns the tilts (M, 3)."""
+        if not (np.isfinite(gain) and gain >= 0):
+            raise ConfigError(f"pad alignment gain must be finite and >= 0, got {gain}")
         c = centre_of_pressure(wrenches, min_force)
         r = np.linalg.norm(c, axis=1, keepdims=True)
         c = c * np.maximum(0.0, 1.0 - self.flat_radius / np.maximum(r, 1e-12))  # the offset beyond it
-        rate = self.gain * np.stack([-c[:, 1], c[:, 0]], axis=1)
+        rate = gain * np.stack([-c[:, 1], c[:, 0]], axis=1)
         self.tilts[:, :2] = np.clip(self.tilts[:, :2] + rate * dt, -self.max_tilt, self.max_tilt)
         return self.tilts.copy()
