@@ -51,10 +51,9 @@ class GraspParams:
     carried as the place phase began; ``place_search``: how far below the planned end the object is
     lowered (at ``search_speed``) to find its support; ``tilt_gain`` and ``carry_tilt_gain`` [rad/(m
     s)], ``max_tilt`` [rad] and ``flat_radius`` [m]: how fast each pad turns to sit flat on its face
-    while the object meets its support (squeeze, place) and while it is in the air (lift-off,
-    carry), how far, and how near its centre the sensed centre of pressure must be for flat
-    (:mod:`coopkin.pad_alignment`; needs the sensors' torques; gains 0: the pads keep their
-    orientation)."""
+    during the squeeze and once the object is held (lift-off, carry, place), how far, and how near
+    its centre the sensed centre of pressure must be for flat (:mod:`coopkin.pad_alignment`; needs
+    the sensors' torques; gains 0: the pads keep their orientation)."""
 
     squeeze_force: float | tuple[float, ...] = 15.0
     force_gain: float = 1e-4
@@ -334,7 +333,7 @@ class CarryRunner:
         zeros = np.zeros(n)
         guard = self.wrenches is not None
 
-        def tick(name: str, T: np.ndarray, twist: np.ndarray, T_now: np.ndarray, place: bool) -> None:
+        def tick(name: str, T: np.ndarray, twist: np.ndarray, T_now: np.ndarray) -> None:
             nonlocal lost
             F = np.asarray(self.forces(), float)
             lost = np.where(lost_below > F, lost + 1, 0)
@@ -342,9 +341,9 @@ class CarryRunner:
                 arm = self.team.members[int(np.argmax(lost))].name
                 raise GraspError(f"contact lost on {arm} during {name} at t = {self.t:.3f} s "
                                  f"(normal force {F.min():.2f} N): both arms stopped")
-            # Fast where the support meets the object (touchdown), slow in the air: there only the path's
-            # slowly changing kinematic errors need following, and a fast turn would shake the squeeze.
-            self._align(p.tilt_gain if place else p.carry_tilt_gain)
+            # Slow once held: only the path's slowly changing kinematic errors need following, and a fast
+            # turn shakes the squeeze (measured on the document carry, README).
+            self._align(p.carry_tilt_gain)
             self._tick(name, T, twist, self._force_standoffs(F), zeros, F, T_now)
 
         for i, (name, traj) in enumerate(obj_phases):
@@ -356,7 +355,7 @@ class CarryRunner:
             last = s.t.shape[0] - 1
             for k in range(s.t.shape[0]):
                 j = min(k + ahead, last)
-                tick(name, poses[j], twists[j], poses[k], i == len(obj_phases) - 1)
+                tick(name, poses[j], twists[j], poses[k])
                 if place and touchdown.update(self._carried_load()):
                     return self._held_pose(poses[k])
                 if self.progress and k % 100 == 0:
@@ -368,7 +367,7 @@ class CarryRunner:
         v = np.array([0.0, 0.0, -p.search_speed, 0.0, 0.0, 0.0])
         for k in range(int(np.ceil(p.place_search / (p.search_speed * dt)))):
             T = make_transform(end.R, end.p + v[:3] * (k + 1) * dt)
-            tick(obj_phases[-1][0], T, v, T, True)
+            tick(obj_phases[-1][0], T, v, T)
             if touchdown.update(self._carried_load()):
                 return self._held_pose(T)
         raise GraspError(f"the support was not found within {1e3 * p.place_search:.0f} mm below the "
