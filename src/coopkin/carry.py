@@ -77,7 +77,7 @@ class GraspParams:
     search_speed: float = 0.01
     touchdown_fraction: float = 0.5
     place_search: float = 0.01
-    tilt_gain: float = 1.0
+    tilt_gain: float = 0.5
     carry_tilt_gain: float = 0.2
     max_tilt: float = 0.05
     flat_radius: float = 0.01
