@@ -21,6 +21,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from ._period_kernel import align_update
+from ._period_kernel import centre_of_pressure as _centre_of_pressure
 from .errors import ConfigError
 
 
@@ -28,11 +30,9 @@ def centre_of_pressure(wrenches: npt.ArrayLike, min_force: npt.ArrayLike) -> np.
     """Where each pad touches its face (M, 2) [m, TCP x and y] from its sensed wrench (M, 6) (the
     object's force and torque on the pad, TCP frame); zero where the normal force is below
     ``min_force`` [N]."""
-    w = np.asarray(wrenches, dtype=float)
-    F = -w[:, 2]
-    touching = np.asarray(min_force, dtype=float) <= F
-    safe = np.where(touching, F, 1.0)
-    return np.where(touching[:, None], np.stack([w[:, 4], -w[:, 3]], axis=1) / safe[:, None], 0.0)
+    w = np.ascontiguousarray(wrenches, dtype=float)
+    f = np.broadcast_to(np.asarray(min_force, dtype=float), (w.shape[0],))
+    return np.array([_centre_of_pressure(w[i], f[i]) for i in range(w.shape[0])]).reshape(-1, 2)
 
 
 class PadAlignment:
@@ -53,9 +53,8 @@ class PadAlignment:
         less than ``min_force`` [N] hold their tilt. Returns the tilts (M, 3)."""
         if not (np.isfinite(gain) and gain >= 0):
             raise ConfigError(f"pad alignment gain must be finite and >= 0, got {gain}")
-        c = centre_of_pressure(wrenches, min_force)
-        r = np.linalg.norm(c, axis=1, keepdims=True)
-        c = c * np.maximum(0.0, 1.0 - self.flat_radius / np.maximum(r, 1e-12))  # the offset beyond it
-        rate = gain * np.stack([-c[:, 1], c[:, 0]], axis=1)
-        self.tilts[:, :2] = np.clip(self.tilts[:, :2] + rate * dt, -self.max_tilt, self.max_tilt)
+        M = self.tilts.shape[0]
+        align_update(np.ascontiguousarray(wrenches, dtype=float),
+                     np.broadcast_to(np.asarray(min_force, dtype=float), (M,)).copy(), float(gain),
+                     self.flat_radius, self.max_tilt, float(dt), self.tilts)
         return self.tilts.copy()

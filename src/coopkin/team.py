@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._coop_kernel import grasp_errors
+from ._period_kernel import tilt_stick
 from .control.clik import ArmController, StepResult, TaskTarget
 from .control.inverses import DampedLeastSquares
 from .control.laws import ProportionalFeedforward
@@ -28,7 +29,7 @@ from .errors import ConfigError, CoopkinError, SafetyStop
 from .fusion import ObjectPoseFusion
 from .monitor import TeamLimitCheck
 from .robots.base import Robot, RobotState
-from .spatial import rotvec_to_matrix, transform_inverse
+from .spatial import transform_inverse
 
 COORDINATIONS = ("sticks", "cooperative")
 
@@ -155,7 +156,8 @@ class Team:
         S = self._sticks.copy()
         S[:, :3, 3] += np.asarray(standoffs, float)[:, None] * self._normals
         if tilts is not None:
-            S[:, :3, :3] = S[:, :3, :3] @ np.array([rotvec_to_matrix(t) for t in tilts])
+            for i, tilt in enumerate(np.asarray(tilts, dtype=float)):
+                tilt_stick(S[i], np.ascontiguousarray(tilt))
         return S
 
     def tcp_targets(self, target: ObjectTarget) -> list[TaskTarget]:
