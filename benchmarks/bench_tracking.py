@@ -4,14 +4,18 @@ occluders up to 50 %, Kinect-v1 noise). Three kinds: fast motion (peaks 0.2 m/s,
 occlusion (a pad or forearm between camera and object, motion at half that) and poor initialization
 (2 cm / 10 deg off). Every sequence also starts from a wrong pose (poor init: the 2 cm / 10 deg one;
 the others alternate a 90 deg flip and a 3 cm offset) and forces a loss half way: the recovery after
-each is timed (simulated time to the first of >= 1 s of right frames, plus the processing time of
-the frames in between). The frames of a sequence are rendered once and fed to every variant: the
+each is timed (simulated time to the first of >= 1 s of right frames, plus the CPU time of the
+frames in between). The frames of a sequence are rendered once and fed to every variant: the
 particle filter, its 1-particle ablation and, with --pcl, PCL's KLD tracker (benchmarks/pcl_kld/).
-Accuracy is scored on the frames outside the 1 s after each event; times per frame on one core.
-Ground truth only scores.
+Accuracy is scored on the frames outside the 1 s after each event; time per frame is the process's
+CPU time on the one core it is pinned to (wall time reported beside it). Ground truth only scores.
+A 10 s PCL run takes about 3 min, so the full run goes in chunks (the heavy-job lock's 10 min):
 
-    flock -w 1200 /work/coord/heavy.lock taskset -c 0 python benchmarks/bench_tracking.py \
-        --sequences 4 --seconds 10 --pcl benchmarks/pcl_kld/build/kld_track --out bench_tracking.json
+    flock -w 1200 /work/coord/heavy.lock timeout 600 taskset -c 0 python benchmarks/bench_tracking.py \
+        --sequences 4 --seconds 10 --cache /tmp/frames --out bench_tracking.json
+    flock -w 1200 /work/coord/heavy.lock timeout 600 taskset -c 0 python benchmarks/bench_tracking.py \
+        --kinds "fast motion" "heavy occlusion" --sequences 1 --seconds 10 --cache /tmp/frames \
+        --pcl benchmarks/pcl_kld/build/kld_track --out bench_tracking_pcl.json
 """
 
 from __future__ import annotations
