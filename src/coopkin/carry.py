@@ -10,7 +10,10 @@ encoder and object-size errors): a pad that touches its face during the pre-gras
 squeeze seeks each face within ``search_depth`` of the model's, regulating each pad's own force
 while the object rests on its support; and, with the sensors' wrenches, the place phase stops
 lowering once the support has taken the object (or lowers on slowly, up to ``place_search``, until
-it has) :mod:`coopkin.guards`."""
+it has) :mod:`coopkin.guards`. From the squeeze to the release each touching pad also turns about
+its contact face's centre until its sensed centre of pressure is near there, so that it sits flat
+on its face rather than on an edge (:mod:`coopkin.pad_alignment`); the pre-motion check follows the
+untilted reference, the tilt being bounded by ``max_tilt``."""
 
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ from .carry_loop import compiled_period
 from .errors import ConfigError, CoopkinError, SafetyStop, UnreachableError
 from .guards import TouchdownDetector, carried_load, touching
 from .kinematics.inverse import ik_ur_all
+from .pad_alignment import PadAlignment
 from .spatial import make_transform
 from .squeeze import SqueezeController
 from .team import ObjectTarget, Team
@@ -53,7 +57,11 @@ class GraspParams:
     while the object rests on its support (:mod:`coopkin.squeeze`); ``touchdown_fraction``: the
     support has taken the object when the pads carry less than this fraction of the load they
     carried as the place phase began; ``place_search``: how far below the planned end the object is
-    lowered (at ``search_speed``) to find its support."""
+    lowered (at ``search_speed``) to find its support; ``tilt_gain`` and ``carry_tilt_gain`` [rad/(m
+    s)], ``max_tilt`` [rad] and ``flat_radius`` [m]: how fast each pad turns to sit flat on its face
+    during the squeeze and once the object is held (lift-off, carry, place), how far, and how near
+    its centre the sensed centre of pressure must be for flat (:mod:`coopkin.pad_alignment`; needs
+    the sensors' torques; gains 0: the pads keep their orientation)."""
 
     squeeze_force: float | tuple[float, ...] = 15.0
     force_gain: float = 1e-4
@@ -77,6 +85,10 @@ class GraspParams:
     search_speed: float = 0.01
     touchdown_fraction: float = 0.5
     place_search: float = 0.01
+    tilt_gain: float = 0.5
+    carry_tilt_gain: float = 0.2
+    max_tilt: float = 0.05
+    flat_radius: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("squeeze_force", "force_gain", "max_depth", "approach_time", "pregrasp_time",
@@ -90,6 +102,10 @@ class GraspParams:
         if not 0 <= self.squeeze_balance <= 1:
             raise ConfigError(f"grasp parameter squeeze_balance must be in [0, 1], got "
                               f"{self.squeeze_balance}")
+        for name in ("tilt_gain", "carry_tilt_gain", "max_tilt", "flat_radius"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ConfigError(f"grasp parameter {name} must be finite and >= 0, got {v}")
         if not 0 < self.touchdown_fraction < 1:
             raise ConfigError(f"grasp parameter touchdown_fraction must be in (0, 1), got "
                               f"{self.touchdown_fraction}")
@@ -169,6 +185,7 @@ class CarryRunner:
         self.squeeze = SqueezeController(-team.normals, sticks[:, :3, 3], params.squeeze_force,
                                          params.force_gain, params.force_integral_gain, params.max_depth,
                                          per_pad=True)
+        self.align = PadAlignment(n, params.max_tilt, params.flat_radius)
 
     def start_configurations(self, T_world_object: np.ndarray,
                              seeds: Sequence[np.ndarray]) -> list[np.ndarray]:
@@ -246,7 +263,8 @@ class CarryRunner:
         current one (logged, scored; the same when nothing is compensated)."""
         states = self.team.read()
         self._states = states
-        results = self.team.step(states, ObjectTarget(T_obj, twist_obj, standoffs, rates))
+        results = self.team.step(states, ObjectTarget(T_obj, twist_obj, standoffs, rates,
+                                                      self.align.tilts if self.align.tilts.any() else None))
         self._record(phase, T_obj if T_obj_now is None else T_obj_now, forces, standoffs, states, results)
         self.t += self.team.period
 
@@ -281,14 +299,24 @@ class CarryRunner:
                 return kernel.SETTLED
             self._depth[:] = self.squeeze.update(F, dt, balance=p.squeeze_balance)
             standoffs = -self._depth
+            self._align(p.tilt_gain)
         else:
             self._lost[:] = np.where(np.asarray(p.touch_force) > F, self._lost + 1, 0)
             if (self._lost >= p.lost_periods).any():
                 self._contact_lost(int(np.argmax(self._lost)), phase, F)
             self._depth[:] = self.squeeze.update(F, dt)
             standoffs = -self._depth
+            # Slow once held: only the path's slowly changing kinematic errors need following, and a fast
+            # turn shakes the squeeze (measured on the document carry, README).
+            self._align(p.carry_tilt_gain)
         self._tick(phase, T, twist, standoffs, rates, F, T_now)
         return kernel.OK
+
+    def _align(self, gain: float) -> None:
+        """Turn every touching pad at ``gain`` towards sitting flat on its face (needs the sensed
+        torques)."""
+        if self.wrenches is not None and gain > 0:
+            self.align.update(self.wrenches(), self.params.touch_force, gain, self.team.period)
 
     def _sampled(self, traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
         """The phase's poses (N, 4, 4) and twists (N, 6) at every period, sampled once (the plan's
