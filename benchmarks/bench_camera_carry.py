@@ -8,7 +8,8 @@ self-filter, tracker (one update per frame, to the pose), physics (``SimWorld.ad
 servos and ``mj_step``) and control (the rest of the loop: sensing, the cooperative step, logging).
 Wall and CPU time are both given (CPU: this process's own, every thread; llvmpipe renders on
 ``LP_NUM_THREADS`` threads, by default one per core). Perception before the carry (hand-eye,
-global localization) is not part of the loop and not timed here.
+global localization) is not part of the loop and not timed here; a 1 cm lift with the camera runs
+first, untimed, so that numba's kernels are compiled (and cached) before the timed carry.
 
 One core, one rendering thread, and the default (run both; the README reports both):
     LP_NUM_THREADS=1 PYTHONPATH=src taskset -c 0 .venv/bin/python benchmarks/bench_camera_carry.py
@@ -25,12 +26,18 @@ import tempfile
 import time
 from pathlib import Path
 
+import mujoco
+import numpy as np
+
 from coopkin.cell.shipped import document_cell
 from coopkin.cell.world import with_document_run
 from coopkin.experiments import camera_loop, dual_arm
 from coopkin.robots.sim import SimWorld
+from coopkin.sim.scene import scene_spec
+from coopkin.vision.camera import Intrinsics
 from coopkin.vision.kinect import KinectNoise
 from coopkin.vision.pipeline import GraspRefused
+from coopkin.vision.render import DepthRenderer, incidence_angles
 from coopkin.vision.self_filter import SelfFilter
 from coopkin.vision.sim_camera import SimDepthCamera
 from coopkin.vision.tracker import ParticleTracker
@@ -70,6 +77,36 @@ class Split:
         setattr(owner, name, timed)
 
 
+def reference(seen: camera_loop.Perception, rays: int = 3, renders: int = 20) -> dict:
+    """CPU ms per 640 x 480 true depth frame (depth and incidence angles, before the noise) of the
+    true scene (arms parked): MuJoCo's ray casting through every pixel centre with the surface
+    normals (``mj_multiRay``: the camera before the renderer) against the renderer, and the largest
+    difference of their depths on the box's pixels [mm]."""
+    mj = scene_spec(seen.truth).compile()
+    d = mujoco.MjData(mj)
+    mujoco.mj_forward(mj, d)
+    T, K = seen.truth.T_world_camera, Intrinsics.from_fov()
+    r = K.ray_directions().reshape(-1, 3)
+    z_per_dist = 1.0 / np.linalg.norm(r, axis=1)
+    dirs = np.ascontiguousarray((r * z_per_dist[:, None]) @ T[:3, :3].T).ravel()
+    n = r.shape[0]
+    geom, dist, normal = np.zeros(n, np.int32), np.zeros(n), np.zeros(3 * n)
+    c = time.process_time()
+    for _ in range(rays):
+        mujoco.mj_multiRay(mj, d, T[:3, 3], dirs, None, 1, -1, geom, dist, normal, n, 2 * K.z_max)
+    ray_ms = 1e3 * (time.process_time() - c) / rays
+    renderer = DepthRenderer(mj, K)
+    renderer.depth(d, T)
+    c = time.process_time()
+    for _ in range(renders):
+        depth = renderer.depth(d, T)
+        incidence_angles(depth, K)
+    render_ms = 1e3 * (time.process_time() - c) / renders
+    box = geom == mj.geom("box_geom").id
+    err = 1e3 * float(np.abs(depth.ravel()[box] - (dist * z_per_dist)[box]).max())
+    return {"mj_multiRay_cpu_ms": ray_ms, "render_cpu_ms": render_ms, "box_depth_max_difference_mm": err}
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a 3 cm lift instead of the document's path")
@@ -85,6 +122,11 @@ def main() -> int:
     except GraspRefused as exc:
         print(f"bench_camera_carry: seed {args.seed} refused before motion: {exc}", file=sys.stderr)
         return 1
+    with tempfile.TemporaryDirectory() as tmp:  # compiles numba's kernels (cached on disk) untimed
+        dual_arm.carry(with_document_run(seen.plan, 0.0, 0.01, 0.0), Path(tmp), truth=seen.truth,
+                       camera=camera_loop.CameraLoop(seen, args.seed), figures=False, mcap=False,
+                       label="warm-up")
+    ref = reference(seen)
     split = Split()
     for owner, name, label in PARTS:
         split.wrap(owner, name, label)
@@ -119,7 +161,8 @@ def main() -> int:
            "ms_per_frame_wall": {k: 1e3 * split.wall.get(k, 0.0) / frames for k in [*labels, "control"]},
            "tracking_position_error_mm_median": tracking["tracking_position_error_mm_median"],
            "tracking_position_error_mm_p95": tracking["tracking_position_error_mm_p95"],
-           "lost_frames": tracking["lost_frames"], "dropped": m["dropped"], "stopped": m.get("stopped")}
+           "lost_frames": tracking["lost_frames"], "dropped": m["dropped"], "stopped": m.get("stopped"),
+           "reference": ref}
     print(f"camera carry (seed {args.seed}): {simulated:.1f} s simulated, {frames} frames at 30 Hz "
           f"640x480 in {wall:.1f} s wall: {res['real_time_factor']:.2f}x real time "
           f"({res['real_time_factor_cpu']:.2f}x in CPU time; LP_NUM_THREADS {res['lp_num_threads']}, "
@@ -131,6 +174,9 @@ def main() -> int:
     print(f"  budget for 2x real time: {1e3 / 30 / 2:.1f} ms per frame; tracking error median "
           f"{res['tracking_position_error_mm_median']:.2f} mm, p95 "
           f"{res['tracking_position_error_mm_p95']:.2f} mm, lost frames {res['lost_frames']}")
+    print(f"  one true depth frame (+ incidence), same run, CPU: mj_multiRay "
+          f"{ref['mj_multiRay_cpu_ms']:.1f} ms, renderer {ref['render_cpu_ms']:.1f} ms (box depths within "
+          f"{ref['box_depth_max_difference_mm']:.4f} mm)")
     if args.json:
         args.json.write_text(json.dumps(res, indent=2, default=str))
     return 0
