@@ -1,7 +1,7 @@
 """The object's phases for a cell: a gentle lift-off that moves the weight onto the pads, the
 carry (the document's lift and §7 line-and-arc, or the cell's SE(3) waypoints) and the place phase
-(straight down onto the support below the end point), with jerk-limited corner blends unless the
-cell turns them off."""
+(straight down onto the support below the end point, slowly over its last centimetre), with
+jerk-limited corner blends unless the cell turns them off."""
 
 from __future__ import annotations
 
@@ -21,6 +21,11 @@ LIFTOFF = 0.005
 LIFTOFF_TIME = 0.5
 #: Largest speed of the place phase [m/s]: the object is set down gently whatever the path's speed.
 PLACE_SPEED = 0.05
+#: The place phase's last ``TOUCHDOWN_HEIGHT`` [m] above its end are lowered at ``TOUCHDOWN_SPEED``
+#: [m/s]: the support may be met that much early (base, encoder and size errors, the object's slip in
+#: the pads), and meeting it at the place speed unloads a pad (Monte Carlo seed 1, trial 284).
+TOUCHDOWN_HEIGHT = 0.01
+TOUCHDOWN_SPEED = 0.01
 
 
 def box_start(cell: Cell) -> np.ndarray:
@@ -74,7 +79,11 @@ def object_phases(cell: Cell) -> list[tuple[str, Trajectory]]:
     o = cell.object
     on_support = o.support_height > 0 and np.all(np.abs(end.p[:2] - p0[:2]) < 0.45 * np.asarray(o.size[:2]))
     support = o.size[2] / 2 + (o.support_height if on_support else 0.0) + PLACE_CLEARANCE
-    place: Trajectory = Chain((Lift(end.p, end.R, support - end.p[2], min(path.speed, PLACE_SPEED)),
+    slow = min(TOUCHDOWN_HEIGHT, end.p[2] - support)
+    p_slow = np.array([*end.p[:2], support + slow])
+    down = ([Lift(end.p, end.R, p_slow[2] - end.p[2], min(path.speed, PLACE_SPEED))]
+            if end.p[2] - support > slow else [])
+    place: Trajectory = Chain((*down, Lift(p_slow, end.R, -slow, min(path.speed, TOUCHDOWN_SPEED)),
                                Hold(np.array([*end.p[:2], support]), end.R, 0.3)))
     phases = [("lift-off", lift_off), ("carry", carry), ("place", place)]
     return blend_phases(phases, limits_for_path(path.speed, path.angular_speed)) if path.blend else phases
