@@ -134,6 +134,11 @@ def test_montecarlo_command_starts_its_own_loopback_ray(tmp_path):
     assert (tmp_path / "trials.parquet").stat().st_size > 0 and (tmp_path / "histograms.png").exists()
     assert not (tmp_path / "trials.partial.jsonl").exists()  # the finished rows are in the table now
     assert "montecarlo: 2 trials (seed 1, 2 workers)" in res.stdout and "start-up" in res.stdout
+    # the workers compiled before the trials (a cold worker under load once passed the trials' bound)
+    assert s["warmup_wall_s"] > 0 and "warm-up" in res.stdout
+    from coopkin.robustness.results import read_table
+
+    assert [r["warmup_wall_s"] for r in read_table(tmp_path / "trials.parquet")] == [0.0, 0.0]
 
 
 def test_unreachable_ray_address_is_refused_quickly(cluster, capsys):

@@ -132,9 +132,9 @@ def _report(s: dict, args: argparse.Namespace) -> int:
     if e["max"] is not None:
         print(f"object error peak p50 {e['p50']:.2f} / p95 {e['p95']:.2f} / max {e['max']:.2f} mm, "
               f"min squeeze margin {s['min_squeeze_margin']:.2f}")
-    print(f"trials {s['trials_wall_s']:.1f} s wall once Ray was up "
-          f"(start-up {s['ray_startup_wall_s']:.1f} s); wrote {s['table']}, {args.out}/summary.json "
-          "and figures")
+    print(f"trials {s['trials_wall_s']:.1f} s wall once Ray was up and its workers warm "
+          f"(start-up {s['ray_startup_wall_s']:.1f} s, warm-up {s.get('warmup_wall_s', 0.0):.1f} s); "
+          f"wrote {s['table']}, {args.out}/summary.json and figures")
     for f in s["failures"][:10]:
         log.info("trial %s (seed %s) %s: %s", f["trial"], f["seed"], f["status"], f["message"])
     for f in s["contact_losses"][:10]:

@@ -17,12 +17,14 @@ from ..errors import ConfigError
 from .cluster import map_trials, ray_session
 from .perturbation import Perturbation, Spread, draw, trial_seed
 from .results import figures, read_table, summarize, write_table
-from .trial import TrialSetup, trial
+from .trial import TrialSetup, trial, warm_up
 
 log = logging.getLogger(__name__)
 
 
 Call = tuple[TrialSetup, Perturbation, int]
+#: Bound [s] on warming up the workers (each compiles every kernel once, before any trial).
+WARMUP_LIMIT_S = 1800.0
 #: Rows of the trials finished so far, one JSON object a line, while a run goes on (a run that is
 #: stopped leaves them; a finished run removes the file once its table is written).
 PARTIAL = "trials.partial.jsonl"
@@ -82,6 +84,9 @@ def run(setup: TrialSetup, spread: Spread, trials: int, seed: int, out: Path, *,
             done.write(json.dumps(_label(ks[i], seed, calls[i], row), default=str) + "\n")
             done.flush()
 
+        t0 = time.perf_counter()  # every worker compiles first, outside the trials' bounds and wall time
+        map_trials(_warm_worker, [()] * concurrency, concurrency, hard_limit_s=WARMUP_LIMIT_S)
+        t_warm = time.perf_counter() - t0
         t0 = time.perf_counter()
         rows = map_trials(trial, calls, concurrency, hard_limit_s=2 * setup.time_limit_s + 60.0,
                           on_result=finished)
@@ -90,7 +95,13 @@ def run(setup: TrialSetup, spread: Spread, trials: int, seed: int, out: Path, *,
     rows = [_label(k, seed, c, r) for k, c, r in zip(ks, calls, rows, strict=True)]
     partial.unlink()
     return _write(rows, out, fmt, {**meta, "first_trial": first, "workers": concurrency,
-                                   "ray_startup_wall_s": t_up, "trials_wall_s": t_trials})
+                                   "ray_startup_wall_s": t_up, "warmup_wall_s": t_warm,
+                                   "trials_wall_s": t_trials})
+
+
+def _warm_worker() -> dict:
+    """Warm up one Ray worker (:func:`coopkin.robustness.trial.warm_up`)."""
+    return {"warmup_wall_s": warm_up()}
 
 
 def _write(rows: list[dict], out: Path, fmt: str, meta: dict) -> dict:
@@ -130,6 +141,7 @@ def merge(chunks: list[Path], out: Path, fmt: str = "parquet") -> dict:
     return _write(rows, Path(out), fmt, {
         **meta, "first_trial": 0, "workers": sorted({m["workers"] for m in metas}),
         "ray_startup_wall_s": float(sum(m["ray_startup_wall_s"] for m in metas)),
+        "warmup_wall_s": float(sum(m.get("warmup_wall_s", 0.0) for m in metas)),
         "trials_wall_s": float(sum(m["trials_wall_s"] for m in metas)),
         "chunks": [{"folder": str(d), "first_trial": m.get("first_trial", 0), "trials": m["trials"],
                     "trials_wall_s": m["trials_wall_s"], "ray_startup_wall_s": m["ray_startup_wall_s"]}
