@@ -27,7 +27,7 @@ GIVEN, TOUCH, SQUEEZE, HOLD = 0, 1, 2, 3
 OK, SATURATED, FROZEN, AT_LIMIT, NOT_FINITE, ARM_NOT_FINITE, OVER_SPEED, LOST, SETTLED = range(9)
 
 #: Rows of the per-arm constant table ``arm_c`` (M, 6 each) and of the state table ``arm_s``.
-C_D, C_A, C_ALPHA, C_OFFSET, C_QMIN, C_QMAX, C_QDMAX, C_QDDMAX, C_LAG, C_ENCODER = range(10)
+C_D, C_A, C_ALPHA, C_OFFSET, C_QMIN, C_QMAX, C_QDMAX, C_QDDMAX, C_ENCODER = range(9)
 S_CMD, S_EXECUTED, S_HELD, S_QD_PREV = range(4)
 
 
@@ -167,7 +167,7 @@ def within_limits(q, lo, hi):  # pragma: no cover - compiled
 @njit(cache=True)
 def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's reference
            geom1, geom2, efc_address, dim, frame, pos, friction, efc_force,  # the contacts (views)
-           qpos, qvel, site_xpos, site_xmat, act, ctrl,  # mjData (views)
+           qpos, site_xpos, site_xmat, ctrl,  # mjData (views)
            pyramidal, probe_geom, probe_others, probe_site, normal, force, torque, local,  # contact read
            f_bias, f_sigma, f_limit, f_noise, f_alpha, f_state, f_history, f_counters, f_offset, f_last,
            m_limit, m_frozen, m_last, m_same, m_counters,  # force monitor
@@ -182,7 +182,7 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
            status):  # pragma: no cover - compiled
     """One control period (see the module docstring); returns the status code (OK: the command is
     in ``ctrl`` and the log row ``status[3]`` written; SETTLED: the squeeze settled, nothing sent).
-    ``idx`` (4, M, 6): each arm's qpos, qvel, actuator and act addresses; ``ints`` (M, 4): site,
+    ``idx`` (2, M, 6): each arm's qpos addresses and actuators; ``ints`` (M, 4): site,
     delay, ring head, hold age; ``arm_s`` (4, M, 6): command, executed,
     held and previous command (read and written); ``jit_delay`` (M,): this period's drawn delay of
     each arm with a jittered transport (-1: its fixed delay), the rest as :func:`jitter_transport`."""
@@ -309,7 +309,7 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
             pipe_push(arm_s[S_CMD, i], ring[i], head, ints[i, 1], arm_s[S_HELD, i], age, hold_cycles[i],
                       arm_s[S_EXECUTED, i])
         for j in range(6):
-            ctrl[idx[2, i, j]] = arm_s[S_EXECUTED, i, j]
+            ctrl[idx[1, i, j]] = arm_s[S_EXECUTED, i, j]
     # the carried load (the place phase's guard) and the log row
     load = 0.0
     for i in range(M):

@@ -7,7 +7,7 @@ arrays when a run begins and writes the state back when it ends, so the Python p
 share every equation (the kernel calls the same compiled functions) and may follow each other. It
 applies to a cooperative team of simulated arms in one world, read by pad sensors through a
 :class:`~coopkin.monitor.ForceMonitor`, with no per-period hook; anything else runs the Python
-path (:func:`compiled_period` says why)."""
+path (:func:`unsupported` says why)."""
 
 from __future__ import annotations
 
@@ -66,15 +66,15 @@ class CompiledPeriod:
         self.contacts = sensors.contacts
         limits = [m.controller.model.limits for m in team.members]
         models = [m.controller.model for m in team.members]
-        self.arm_c = np.zeros((10, M, 6))
+        self.arm_c = np.zeros((9, M, 6))
         for i, (mod, lim, r) in enumerate(zip(models, limits, robots, strict=True)):
             offset = np.zeros(6) if r.encoder_offset is None else r.encoder_offset
             self.arm_c[:, i] = [mod.d, mod.a, mod.alpha, mod.theta_offset, lim.q_min, lim.q_max, lim.qd_max,
-                                lim.qdd_max, r._lag, offset]
+                                lim.qdd_max, offset]
         self.has_encoder = np.array([r.encoder_offset is not None for r in robots])
         self.T_flange_tool = np.array([mod.T_flange_tool for mod in models])
         self.T_base_world = np.array([r.T_base_world_sim() for r in robots])
-        self.idx = np.array([[r._qadr, r._vadr, r._act, r._actadr] for r in robots]).transpose(1, 0, 2).copy()
+        self.idx = np.array([[r._qadr, r._act] for r in robots]).transpose(1, 0, 2).copy()
         self.delays = [r._pipe.latency.delay_cycles for r in robots]
         self.ring = np.zeros((M, max(1, *self.delays), 6))
         self.ints = np.zeros((M, 4), dtype=np.int64)
@@ -103,7 +103,6 @@ class CompiledPeriod:
         self.held, self.standoffs, self.recent = runner._held, runner._standoffs, runner._recent
         self.lost, self.depth = runner._lost, runner._depth
         self.status = np.zeros(4, dtype=np.int64)
-        self.zero6, self.zeros = np.zeros(6), np.zeros(M)
         self._law = (sq.f_target, sq.regulated, sq.integral, sq.center, sq.bound, sq.kp, sq.ki,
                      float(p.squeeze_balance), self.depth)
         self._gather()
@@ -145,7 +144,7 @@ class CompiledPeriod:
         log = self.runner.log
         self._capacity = log.arrays["t"].shape[0]
         self._args = (
-            d.qpos, d.qvel, d.site_xpos, d.site_xmat, d.act, d.ctrl,
+            d.qpos, d.site_xpos, d.site_xmat, d.ctrl,
             c._pyramidal, c.geoms, c.others, c.sites, c.normal, c.force, c.torque, c.local,
             sen.bias2, sen.sigma, sen.range, sen.noise, sen.alpha, sen.state, sen.history, sen.counters,
             sen.offset2, sen.last2, mon.limit, mon.frozen_periods or 0, mon.last, mon.same, mon.counters,
