@@ -162,13 +162,16 @@ def test_simulated_calibration_meets_the_target_with_kinect_noise():
     print("\n".join(lines))
     assert sim.position_error_mm <= 2.0 and sim.rotation_error_deg <= 0.2
     assert he.transform_error(sim.T_base_camera, sim.T_base_camera_true)[0] == sim.position_error_mm
-    # Outliers are views beyond 3x the median residual: 15 of 20 were kept with ray-cast frames (0.77 mm),
-    # 13 with rendered ones, whose smaller median residual makes the bound tighter (0.43 mm).
-    assert sim.views_found == 20 and sim.views_used >= 13
+    # Outliers are views beyond 3x the median residual, a bound that tightens as the frames get cleaner
+    # (16 of 20 kept on ray-cast frames, 12 on rendered ones, 0.35 / 0.33 mm): at least half are kept,
+    # and every view rejected was localized worse than the median kept one.
+    assert sim.views_found == 20 and sim.views_used >= 10
     assert cal.residual_mm.shape == (sim.views_found,) and np.median(cal.residual_mm) < 1.0
     loc = np.array([he.transform_error(b, t) for b, t in zip(sim.T_camera_marker, sim.T_camera_marker_true,
                                                              strict=True)])
     assert np.median(loc[:, 0]) < 2.0 and np.median(loc[:, 1]) < 0.5
+    kept = cal.inliers
+    assert loc[~kept, 0].min() > np.median(loc[kept, 0])
 
 
 def test_same_seed_gives_a_bit_identical_calibration_with_dh_and_encoder_errors():
@@ -181,3 +184,20 @@ def test_same_seed_gives_a_bit_identical_calibration_with_dh_and_encoder_errors(
     np.testing.assert_array_equal(a.arm.a, b.arm.a)
     assert a.position_error_mm == b.position_error_mm
     assert a.observable_error_mm == b.observable_error_mm
+
+
+def test_the_floor_under_the_marker_is_removed_and_the_marker_kept():
+    from coopkin.vision.handeye_sim import floor_pixels
+
+    rng = np.random.default_rng(0)
+    up = np.array([0.0, -np.sin(0.5), -np.cos(0.5)])  # a camera looking down 30 deg (y down, z ahead)
+    e1 = np.array([1.0, 0.0, 0.0])
+    e2 = np.cross(up, e1)
+    floor = rng.uniform(-0.25, 0.25, (4000, 2)) @ np.array([e1, e2]) + [0.0, 0.0, 1.3]
+    floor += rng.normal(0, 0.001, floor.shape) * up  # 1 mm depth noise
+    marker = rng.uniform(-0.08, 0.08, (2000, 3)) + [0.0, 0.0, 1.3] + 0.12 * up
+    pts = np.concatenate([floor, marker])[:, None, :]
+    drop = floor_pixels(pts, np.ones(pts.shape[:2], bool), up)[:, 0]
+    assert drop[:4000].mean() > 0.99 and drop[4000:].mean() < 0.02
+    alone = marker[:, None, :]  # no floor in view: nothing is taken for one
+    assert not floor_pixels(alone, np.ones(alone.shape[:2], bool), up).any()

@@ -120,6 +120,52 @@ def squeeze_update(f_target, forces, regulated, integral, center, bound, kp, ki,
 
 
 @njit(cache=True)
+def centre_of_pressure(wrench, min_force):  # pragma: no cover - compiled
+    """Where one pad touches its face (x, y) [m, TCP frame] from its sensed wrench (6,) (the
+    object's force and torque on the pad about the TCP): the object pushes it back by F = -f_z at r,
+    so tau = (-F r_y, F r_x). (0, 0) below ``min_force`` [N]."""
+    F = -wrench[2]
+    if min_force > F:
+        return 0.0, 0.0
+    return wrench[4] / F, -wrench[3] / F
+
+
+@njit(cache=True)
+def align_update(wrench, min_force, gain, flat_radius, max_tilt, dt, tilts):  # pragma: no cover - compiled
+    """Centre-of-pressure admittance of :class:`coopkin.pad_alignment.PadAlignment` (see there):
+    each pad's tilt (M, 3) [rad] advanced in place by ``dt`` at ``gain`` [rad/(m s)] on the offset
+    of its centre of pressure beyond ``flat_radius`` [m], within +-``max_tilt``."""
+    for i in range(tilts.shape[0]):
+        cx, cy = centre_of_pressure(wrench[i], min_force[i])
+        r = np.sqrt(cx * cx + cy * cy)
+        if r <= flat_radius:
+            continue
+        beyond = 1.0 - flat_radius / r
+        cx, cy = cx * beyond, cy * beyond
+        tilts[i, 0] = min(max(tilts[i, 0] + gain * -cy * dt, -max_tilt), max_tilt)
+        tilts[i, 1] = min(max(tilts[i, 1] + gain * cx * dt, -max_tilt), max_tilt)
+
+
+@njit(cache=True)
+def tilt_stick(S, tilt):  # pragma: no cover - compiled
+    """Turn the stick ``S`` (4, 4) in place about its TCP by the rotation vector ``tilt`` (3,) [rad,
+    TCP frame]: S[:3, :3] <- S[:3, :3] R(tilt), R by Rodrigues' formula (compiled here for the carry;
+    :func:`coopkin.spatial.rotvec_to_matrix` is the library's)."""
+    theta = np.sqrt(tilt[0] ** 2 + tilt[1] ** 2 + tilt[2] ** 2)
+    K = np.array([[0.0, -tilt[2], tilt[1]], [tilt[2], 0.0, -tilt[0]], [-tilt[1], tilt[0], 0.0]])
+    K2 = K @ K
+    if theta < 1e-8:
+        a, b = 1.0, 0.5
+    else:
+        a, b = np.sin(theta) / theta, (1.0 - np.cos(theta)) / theta ** 2
+    R = np.eye(3) + a * K + b * K2
+    top = S[:3, :3].copy()
+    for r in range(3):
+        for c in range(3):
+            S[r, c] = top[r, 0] * R[0, c] + top[r, 1] * R[1, c] + top[r, 2] * R[2, c]
+
+
+@njit(cache=True)
 def pipe_push(cmd, ring, head, delay, held, age, hold_cycles, out):  # pragma: no cover - compiled
     """A fixed transport delay of ``delay`` periods (the ring (>= delay, n) of commands in flight,
     ``head[0]`` its oldest) and a hold of ``hold_cycles`` periods per command (``held``, ``age[0]``):
@@ -173,6 +219,7 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
            m_limit, m_frozen, m_last, m_same, m_counters,  # force monitor
            law_f, law_P, law_int, law_center, law_bound, law_kp, law_ki, law_balance, law_depth,
            touch, held, standoffs, recent, tolerance, lost, lost_periods,  # phase laws
+           tilts, align,  # the pads' tilts and (squeeze gain, held gain, max tilt, flat radius)
            idx, has_encoder, arm_c, arm_s, T_flange_tool, T_base_world, ring, ints, hold_cycles, dt,
            jit_delay, jit_arrival, jit_sent, jit_cmds, jit_state, jit_arrived,  # jittered transport
            T_world_bases, T_base_worlds, R_bases, sticks0, normals, gains, margin,  # team
@@ -229,6 +276,8 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
         squeeze_update(law_f, F, law_P, law_int, law_center, law_bound, law_kp, law_ki, dt, law_balance,
                        law_depth)
         standoffs[:] = -law_depth
+        if align[0] > 0.0:
+            align_update(f_last, touch, align[0], align[3], align[2], dt, tilts)
     else:
         worst = 0
         for i in range(M):
@@ -240,6 +289,8 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
             return LOST
         squeeze_update(law_f, F, law_P, law_int, law_center, law_bound, law_kp, law_ki, dt, 0.0, law_depth)
         standoffs[:] = -law_depth
+        if align[1] > 0.0:
+            align_update(f_last, touch, align[1], align[3], align[2], dt, tilts)
     # the arms' state: reported joints and TCP pose
     for i in range(M):
         for j in range(6):
@@ -268,6 +319,8 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
     # the cooperative step (as :meth:`coopkin.coopspace.CooperativeController.step`)
     for i in range(M):
         w_sticks[i] = sticks0[i]
+        if tilts[i, 0] != 0.0 or tilts[i, 1] != 0.0 or tilts[i, 2] != 0.0:
+            tilt_stick(w_sticks[i], tilts[i])
         for r in range(3):
             w_sticks[i, r, 3] += standoffs[i] * normals[i, r]
             w_rates[i, r] = rates[i] * normals[i, r]

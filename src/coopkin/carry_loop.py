@@ -105,6 +105,7 @@ class CompiledPeriod:
         self.status = np.zeros(4, dtype=np.int64)
         self._law = (sq.f_target, sq.regulated, sq.integral, sq.center, sq.bound, sq.kp, sq.ki,
                      float(p.squeeze_balance), self.depth)
+        self.align = np.array([p.tilt_gain, p.carry_tilt_gain, p.max_tilt, p.flat_radius])
         self._gather()
         self._bind()
 
@@ -149,7 +150,8 @@ class CompiledPeriod:
             sen.bias2, sen.sigma, sen.range, sen.noise, sen.alpha, sen.state, sen.history, sen.counters,
             sen.offset2, sen.last2, mon.limit, mon.frozen_periods or 0, mon.last, mon.same, mon.counters,
             *self._law, self.touch, self.held, self.standoffs, self.recent, self.tolerance, self.lost,
-            self.runner.params.lost_periods, self.idx, self.has_encoder, self.arm_c, self.arm_s,
+            self.runner.params.lost_periods, self.runner.align.tilts, self.align, self.idx, self.has_encoder,
+            self.arm_c, self.arm_s,
             self.T_flange_tool, self.T_base_world, self.ring, self.ints, self.hold, team.period, *self.jit,
             team._T_world_bases, team._T_base_worlds, team.coop._R_bases, self.sticks0, self.normals,
             self.gains, team._limits.margin, *self.work,
