@@ -109,7 +109,9 @@ class TrialSetup:
                 "squeeze_force_n": self.grasp().squeeze_force, "time_limit_s": self.time_limit_s}
 
 
-def _score(setup: TrialSetup, pert: Perturbation, rec: TruthRecorder, log, model, world) -> dict:
+def _score(setup: TrialSetup, pert: Perturbation, rec: TruthRecorder, log, model, world,
+           normals: np.ndarray) -> dict:
+    """The trial's outcome on ground truth; ``normals``: the held faces' outward normals (object frame)."""
     n = rec.n
     phase = np.asarray(log.phase[:n])
     held = np.isin(phase, HELD)
@@ -134,6 +136,8 @@ def _score(setup: TrialSetup, pert: Perturbation, rec: TruthRecorder, log, model
     w = np.clip(np.abs(rec.quat[:n, 0][held]), 0.0, 1.0)
     rel = p_box[:, None, :][held] - rec.T_tcp[:n, :, :3, 3][held]  # box centre seen from each pad (world)
     slip = np.linalg.norm(rel - rel[0], axis=2).max()
+    inward = -np.einsum("nij,mj->nmi", rec.T_box[:n, :3, :3][held], np.asarray(normals, float))  # world
+    tilt = np.arccos(np.clip(np.einsum("nmi,nmi->nm", rec.T_tcp[:n, :, :3, 2][held], inward), -1.0, 1.0))
     fell = bool(np.any(p_box[:, 2][held] < p_d[held, 2] - DROP_HEIGHT))
     if log.stopped:
         z_ref = p_d[held][-1, 2]
@@ -153,6 +157,7 @@ def _score(setup: TrialSetup, pert: Perturbation, rec: TruthRecorder, log, model
         "min_normal_force_n": float(F.min()),
         "min_squeeze_margin": float(margin.min()),
         "slip_peak_mm": float(1e3 * slip),
+        "pad_face_angle_peak_deg": float(np.degrees(tilt.max())),
     })
     return out
 
@@ -213,7 +218,8 @@ def trial(setup: TrialSetup, perturbation: Perturbation, seed: int, mcap: Path |
     t_build = time.perf_counter()
     try:
         log = runner.run(cw.T_world_object0, cw.phases)
-        row.update(_score(setup, perturbation, runner.truth, log, team.members[0].robot.model, world))
+        row.update(_score(setup, perturbation, runner.truth, log, team.members[0].robot.model, world,
+                          team.normals))
         row["status"] = ("dropped" if row["dropped"] else "stopped" if row["stopped"] else "ok")
         row["message"] = row.pop("stopped")
         if mcap is not None:
