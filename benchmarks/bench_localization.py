@@ -5,6 +5,8 @@ rates, times on one core, and the threshold calibration on held-out seeds.
     python benchmarks/bench_localization.py --calibrate --trials 200     # seeds 10000.., thresholds
     python benchmarks/bench_localization.py --trials 60 --legacy         # today's FPFH localizer
     python benchmarks/bench_localization.py --trials 300 --no-pose       # without T_world_camera
+    python benchmarks/bench_localization.py --rescore c1.json c2.json --calibrate --out cal.json
+    python benchmarks/bench_localization.py --rescore r1.json r2.json --thresholds cal.json --table
 
 Thresholds are chosen on calibration seeds only (10000 and up); reported trials use seeds from 0."""
 
@@ -100,7 +102,7 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
 def variation_table(recs: list[dict]) -> str:
     """Markdown rows of right / false ok / ambiguous / not found per scene variation (the arm links
     and clutter of each scene are drawn again from its seed)."""
-    scenes = {r["seed"]: sample_scene(r["seed"]) for r in recs}
+    scenes = {r["seed"]: sample_scene(r["seed"], label=False) for r in recs}
     groups = [("all", lambda r: True)]
     groups += [(f"distance {a}-{b} m", lambda r, a=a, b=b: a <= r["distance_m"] < b + 0.01 * (b == 2.5))
                for a, b in ((0.8, 1.3), (1.3, 1.8), (1.8, 2.5))]
@@ -177,6 +179,10 @@ def rescore(a: argparse.Namespace) -> None:
         r["right"] = (r["status"] == "ambiguous") if amb else (ok and r["best_close"])
         r["false_ok"] = ok and not (r["best_close"] and not amb)
     out = {"files": [str(f) for f in a.rescore], "thresholds": cal, **summary(recs), "records": recs}
+    if a.calibrate:
+        if any(r["seed"] < CALIBRATION_SEED0 for r in recs):
+            sys.exit("bench_localization: --calibrate with --rescore takes calibration seeds only")
+        out["calibration"] = calibrate(recs)
     a.out.write_text(json.dumps(out, indent=1))
     if a.figure:
         figure(recs, a.figure, p)

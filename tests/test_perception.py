@@ -23,7 +23,7 @@ def test_scenes_are_seeded_and_honour_their_variation_ranges():
     a, b = sample_scene(7), sample_scene(7)
     np.testing.assert_array_equal(render(a).depth, render(b).depth)
     for seed in range(12):
-        s = sample_scene(seed)
+        s = sample_scene(seed, label=False)
         assert 0.8 <= s.distance <= 2.5 and 15.0 <= s.elevation_deg <= 70.0
         assert s.occlusion <= 0.5 + 1e-9
         size = np.sort(2 * s.obj.half_extent)
@@ -181,6 +181,9 @@ def test_a_lookalike_whose_differing_side_is_out_of_view_is_labelled_ambiguous()
 
     scene = sample_scene(68)
     assert scene.indistinct == (1,) and not scene.twin and scene.expected == "ambiguous"
+    unlabelled = sample_scene(68, label=False)  # the same scene, not searched for look-alikes
+    assert unlabelled.indistinct == () and unlabelled.expected == "ok"
+    np.testing.assert_array_equal(unlabelled.distractors[1].T_world, scene.distractors[1].T_world)
     ok = sample_scene(8)
     assert ok.indistinct == () and ok.expected == "ok"
     # A box model in a box 33 mm longer along one axis: anchored at either end of that axis.

@@ -135,8 +135,11 @@ def sample_scene(seed: int, *, kinds: tuple[str, ...] = KINDS, twin_probability:
                  distractors: tuple[int, int] = (0, 3), links: tuple[int, int] = (0, 2),
                  clutter: tuple[int, int] = (0, 6), occlusion_probability: float = 0.5,
                  distance: tuple[float, float] = (0.8, 2.5),
-                 elevation_deg: tuple[float, float] = (15.0, 70.0), max_occlusion: float = 0.5) -> Scene:
-    """A random scene; every choice comes from ``seed``."""
+                 elevation_deg: tuple[float, float] = (15.0, 70.0), max_occlusion: float = 0.5,
+                 label: bool = True) -> Scene:
+    """A random scene; every choice comes from ``seed``. Without ``label`` the look-alikes the camera
+    cannot tell from the object are not searched for (``indistinct`` stays empty; the scene is the
+    same otherwise)."""
     rng = np.random.default_rng(seed)
     weights = np.array([3.0 if k == "box" else 1.0 for k in kinds])
     kind = kinds[rng.choice(len(kinds), p=weights / weights.sum())]
@@ -187,7 +190,8 @@ def sample_scene(seed: int, *, kinds: tuple[str, ...] = KINDS, twin_probability:
         scene.occlusion = hidden_fraction(scene)
     if rng.random() < occlusion_probability:
         _place_occluders(scene, rng, max_occlusion)
-    scene.indistinct = tuple(indistinguishable(scene))
+    if label:
+        scene.indistinct = tuple(indistinguishable(scene))
     return scene
 
 
