@@ -69,8 +69,9 @@ def summary(recs: list[dict]) -> dict:
 
 def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
     """Thresholds with the most right answers on the calibration trials among those whose false ok
-    stay within ``budget`` (the issue's 0.5 %), then the fewest false ok (ties towards the stricter
-    setting); the rule is :func:`decide`'s, evaluated on all trials at once."""
+    stay within ``budget`` (the issue's 0.5 %; when none do, the fewest false ok first), then the
+    fewest false ok (ties towards the stricter setting); the rule is :func:`decide`'s, evaluated
+    on all trials at once."""
     col = {k: np.array([r[k] for r in recs], dtype=float)
            for k in ("score", "coverage", "rival", "rival_z", "rival_rate_z")}
     same = np.array([r["rival_same"] for r in recs])
@@ -89,7 +90,7 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
             ok = found & ~amb
             right = int(np.sum(np.where(amb_truth, amb, ok & close_ok)))
             false_ok = int(np.sum(ok & (amb_truth | ~close_ok)))
-            key = (false_ok <= allowed, right, -false_ok, margin, ok_score, -floor, z, z_else)
+            key = (-max(false_ok - allowed, 0), right, -false_ok, margin, ok_score, -floor, z, z_else)
             if best is None or key > best[0]:
                 best = (key, {"ok_score": round(float(ok_score), 3),
                               "ambiguity_margin": round(float(margin), 3), "min_coverage": cov,

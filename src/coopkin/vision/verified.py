@@ -89,16 +89,13 @@ class VerifiedParams:
     prescore_rays: int = 1000
     icp_iterations: int = 20
     resting: bool = True
-    #: Score, coverage, margin and floor: calibrated on seeds 10000-10099 by the previous
-    #: verifier; the paired-evidence bound set on seeds 10000-10039; a rival elsewhere never
-    #: overrules (1e9). The calibration on seeds 10000-10299 with this verifier (fewest false ok:
-    #: ok_score 0.995, ambiguity_margin 0.07, rival_floor 1.01) halves the false ok and the right
-    #: answers (README); it is not the default because the camera loop's tracker re-localizes
-    #: with these thresholds.
-    ok_score: float = 0.95
+    #: Calibrated on seeds 10000-10099 (benchmarks/bench_localization.py --rescore ... --calibrate):
+    #: the most right answers (91 %) at the fewest false ok (1, a twin whose own pose was not found;
+    #: no setting avoids it); no floor, and a rival elsewhere never overrules (1e9).
+    ok_score: float = 0.965
     min_coverage: float = 0.2
-    ambiguity_margin: float = 0.1
-    rival_floor: float = 0.85
+    ambiguity_margin: float = 0.05
+    rival_floor: float = 1.01
     decisive_z: float = 6.0
     decisive_z_elsewhere: float = 1e9
     paired_rays: int = 20000
