@@ -7,6 +7,7 @@ rates, times on one core, and the threshold calibration on held-out seeds.
     python benchmarks/bench_localization.py --trials 300 --no-pose       # without T_world_camera
     python benchmarks/bench_localization.py --rescore c1.json c2.json --calibrate --out cal.json
     python benchmarks/bench_localization.py --rescore r1.json r2.json --thresholds cal.json --table
+    python benchmarks/bench_localization.py --timing --trials 25 --seed0 100 --cpu 1  # localize alone
 
 Thresholds are chosen on calibration seeds only (10000 and up); reported trials use seeds from 0."""
 
@@ -192,6 +193,28 @@ def rescore(a: argparse.Namespace) -> None:
         print(variation_table(recs))
 
 
+def timing(a: argparse.Namespace, seed0: int) -> None:
+    """Wall and process CPU time of ``localize`` alone on ``--trials`` frames rendered beforehand
+    (pinned to one core, so the process' CPU time is that core's work for it)."""
+    data = []
+    for i in range(a.trials):
+        scene = sample_scene(seed0 + i)
+        data.append((VerifiedLocalizer(scene.model()), render(scene)))
+    data[0][0].localize(data[0][1], use_pose=not a.no_pose)  # compiled kernels, caches
+    load0 = os.getloadavg()
+    wall, cpu = [], []
+    for loc, frame in data:
+        w, c = time.perf_counter(), time.process_time()
+        loc.localize(frame, use_pose=not a.no_pose)
+        wall.append(time.perf_counter() - w)
+        cpu.append(time.process_time() - c)
+    out = {"seed0": seed0, "frames": a.trials, "load_average": [load0, os.getloadavg()],
+           "wall_s_median": float(np.median(wall)), "wall_s_p95": float(np.percentile(wall, 95)),
+           "cpu_s_median": float(np.median(cpu)), "cpu_s_p95": float(np.percentile(cpu, 95))}
+    a.out.write_text(json.dumps(out, indent=1))
+    print(json.dumps(out, indent=1))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=300)
@@ -206,6 +229,7 @@ def main() -> None:
                     help="no new trials: merge these result files, statuses from --thresholds")
     ap.add_argument("--thresholds", type=Path, default=None, help="a --calibrate result file")
     ap.add_argument("--table", action="store_true", help="with --rescore: a markdown table per variation")
+    ap.add_argument("--timing", action="store_true", help="time localize alone on frames rendered first")
     a = ap.parse_args()
     if (a.thresholds or a.table) and not a.rescore:
         ap.error("--thresholds and --table apply to --rescore only")
@@ -215,6 +239,11 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {a.cpu if a.cpu is not None else min(os.sched_getaffinity(0))})
     seed0 = a.seed0 if a.seed0 is not None else (CALIBRATION_SEED0 if a.calibrate else 0)
+    if a.timing:
+        if a.legacy or a.calibrate:
+            ap.error("--timing times the verified localizer only (no --legacy, no --calibrate)")
+        timing(a, seed0)
+        return
     recs = []
     t0 = time.perf_counter()
     for i in range(a.trials):
