@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from coopkin.errors import ConfigError
 from coopkin.kinematics import ur5_document
 from coopkin.sim.scene import SceneSpec, scene_xml
 from coopkin.spatial import make_transform, matrix_to_quaternion, rot_z
@@ -117,6 +118,11 @@ def test_self_filter_blanks_the_arms_and_keeps_the_box(scene):
     assert np.isfinite(out[box]).mean() > 0.99
     moved = SelfFilter(mj, ["arm1", "arm2"], T, K).apply(depth, q + 0.3)  # wrong joints: wrong pixels
     assert np.isnan(moved[arms]).mean() < 0.9
+
+
+def test_a_far_plane_before_the_near_plane_is_refused(scene):
+    with pytest.raises(ConfigError, match="far plane"):
+        DepthRenderer(scene[0], K, far=0.01)
 
 
 def test_a_missing_egl_is_a_clear_error_naming_the_packages():

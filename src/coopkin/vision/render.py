@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 from numba import njit, prange
 
-from ..errors import CoopkinError
+from ..errors import ConfigError, CoopkinError
 from .camera import Intrinsics
 
 #: Debian packages MuJoCo's EGL rendering needs on a machine without a GPU driver.
@@ -48,6 +48,8 @@ class DepthRenderer:
     def __init__(self, mj_model: mujoco.MjModel, K: Intrinsics, far: float | None = None) -> None:
         self.model, self.K = mj_model, K
         self.near, self.far = NEAR, float(far if far is not None else 2.0 * K.z_max)
+        if not self.far > NEAR:
+            raise ConfigError(f"the renderer's far plane must lie beyond its near plane {NEAR} m, got {far}")
         self._gl = _gl_context(K.width, K.height)
         g, q = mj_model.vis.global_, mj_model.vis.quality  # the context's own settings; restored after
         saved = (g.offwidth, g.offheight, q.offsamples, q.numslices, q.numstacks)
