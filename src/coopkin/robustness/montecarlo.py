@@ -112,6 +112,14 @@ def _write(rows: list[dict], out: Path, fmt: str, meta: dict) -> dict:
     return summary
 
 
+def _comparable(value):
+    """A chunk's record without where its cell file was read from (the same cell installed in
+    another place is the same run)."""
+    if isinstance(value, dict):
+        return {k: _comparable(v) for k, v in value.items() if k != "file"}
+    return value
+
+
 def merge(chunks: list[Path], out: Path, fmt: str = "parquet") -> dict:
     """One run's table, summary and figures in ``out`` from the folders of its chunks (each written
     by :func:`run` with its ``first``): they must share the seed, spread and setup and hold disjoint
@@ -128,7 +136,7 @@ def merge(chunks: list[Path], out: Path, fmt: str = "parquet") -> dict:
         rows += read_table(Path(meta["table"]) if Path(meta["table"]).is_file()
                            else Path(d) / Path(meta["table"]).name)
     for key in ("seed", "spread", "setup"):
-        if any(m[key] != metas[0][key] for m in metas):
+        if any(_comparable(m[key]) != _comparable(metas[0][key]) for m in metas):
             raise ConfigError(f"--merge: the chunks differ in their {key}: they are not one run")
     rows.sort(key=lambda r: r["trial"])
     ks = [r["trial"] for r in rows]
