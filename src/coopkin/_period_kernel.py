@@ -153,7 +153,7 @@ def tilt_stick(S, tilt):  # pragma: no cover - compiled
     :func:`coopkin.spatial.rotvec_to_matrix` is the library's)."""
     theta = np.sqrt(tilt[0] ** 2 + tilt[1] ** 2 + tilt[2] ** 2)
     K = np.array([[0.0, -tilt[2], tilt[1]], [tilt[2], 0.0, -tilt[0]], [-tilt[1], tilt[0], 0.0]])
-    K2 = K @ K
+    K2 = matmul(K, K)  # a plain loop: numba's @ calls BLAS, costly at 3 x 3
     if theta < 1e-8:
         a, b = 1.0, 0.5
     else:
