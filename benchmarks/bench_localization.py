@@ -5,6 +5,9 @@ rates, times on one core, and the threshold calibration on held-out seeds.
     python benchmarks/bench_localization.py --calibrate --trials 200     # seeds 10000.., thresholds
     python benchmarks/bench_localization.py --trials 60 --legacy         # today's FPFH localizer
     python benchmarks/bench_localization.py --trials 300 --no-pose       # without T_world_camera
+    python benchmarks/bench_localization.py --rescore c1.json c2.json --calibrate --out cal.json
+    python benchmarks/bench_localization.py --rescore r1.json r2.json --thresholds cal.json --table
+    python benchmarks/bench_localization.py --timing --trials 25 --seed0 100 --cpu 1  # localize alone
 
 Thresholds are chosen on calibration seeds only (10000 and up); reported trials use seeds from 0."""
 
@@ -67,8 +70,9 @@ def summary(recs: list[dict]) -> dict:
 
 def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
     """Thresholds with the most right answers on the calibration trials among those whose false ok
-    stay within ``budget`` (the issue's 0.5 %), then the fewest false ok (ties towards the stricter
-    setting); the rule is :func:`decide`'s, evaluated on all trials at once."""
+    stay within ``budget`` (the issue's 0.5 %; when none do, the fewest false ok first), then the
+    fewest false ok (ties towards the stricter setting); the rule is :func:`decide`'s, evaluated
+    on all trials at once."""
     col = {k: np.array([r[k] for r in recs], dtype=float)
            for k in ("score", "coverage", "rival", "rival_z", "rival_rate_z")}
     same = np.array([r["rival_same"] for r in recs])
@@ -87,7 +91,7 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
             ok = found & ~amb
             right = int(np.sum(np.where(amb_truth, amb, ok & close_ok)))
             false_ok = int(np.sum(ok & (amb_truth | ~close_ok)))
-            key = (false_ok <= allowed, right, -false_ok, margin, ok_score, -floor, z, z_else)
+            key = (-max(false_ok - allowed, 0), right, -false_ok, margin, ok_score, -floor, z, z_else)
             if best is None or key > best[0]:
                 best = (key, {"ok_score": round(float(ok_score), 3),
                               "ambiguity_margin": round(float(margin), 3), "min_coverage": cov,
@@ -100,7 +104,7 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
 def variation_table(recs: list[dict]) -> str:
     """Markdown rows of right / false ok / ambiguous / not found per scene variation (the arm links
     and clutter of each scene are drawn again from its seed)."""
-    scenes = {r["seed"]: sample_scene(r["seed"]) for r in recs}
+    scenes = {r["seed"]: sample_scene(r["seed"], label=False) for r in recs}
     groups = [("all", lambda r: True)]
     groups += [(f"distance {a}-{b} m", lambda r, a=a, b=b: a <= r["distance_m"] < b + 0.01 * (b == 2.5))
                for a, b in ((0.8, 1.3), (1.3, 1.8), (1.8, 2.5))]
@@ -177,12 +181,38 @@ def rescore(a: argparse.Namespace) -> None:
         r["right"] = (r["status"] == "ambiguous") if amb else (ok and r["best_close"])
         r["false_ok"] = ok and not (r["best_close"] and not amb)
     out = {"files": [str(f) for f in a.rescore], "thresholds": cal, **summary(recs), "records": recs}
+    if a.calibrate:
+        if any(r["seed"] < CALIBRATION_SEED0 for r in recs):
+            sys.exit("bench_localization: --calibrate with --rescore takes calibration seeds only")
+        out["calibration"] = calibrate(recs)
     a.out.write_text(json.dumps(out, indent=1))
     if a.figure:
         figure(recs, a.figure, p)
     print(json.dumps({k: v for k, v in out.items() if k != "records"}, indent=1))
     if a.table:
         print(variation_table(recs))
+
+
+def timing(a: argparse.Namespace, seed0: int) -> None:
+    """Wall and process CPU time of ``localize`` alone on ``--trials`` frames rendered beforehand
+    (pinned to one core, so the process' CPU time is that core's work for it)."""
+    data = []
+    for i in range(a.trials):
+        scene = sample_scene(seed0 + i)
+        data.append((VerifiedLocalizer(scene.model()), render(scene)))
+    data[0][0].localize(data[0][1], use_pose=not a.no_pose)  # compiled kernels, caches
+    load0 = os.getloadavg()
+    wall, cpu = [], []
+    for loc, frame in data:
+        w, c = time.perf_counter(), time.process_time()
+        loc.localize(frame, use_pose=not a.no_pose)
+        wall.append(time.perf_counter() - w)
+        cpu.append(time.process_time() - c)
+    out = {"seed0": seed0, "frames": a.trials, "load_average": [load0, os.getloadavg()],
+           "wall_s_median": float(np.median(wall)), "wall_s_p95": float(np.percentile(wall, 95)),
+           "cpu_s_median": float(np.median(cpu)), "cpu_s_p95": float(np.percentile(cpu, 95))}
+    a.out.write_text(json.dumps(out, indent=1))
+    print(json.dumps(out, indent=1))
 
 
 def main() -> None:
@@ -199,6 +229,7 @@ def main() -> None:
                     help="no new trials: merge these result files, statuses from --thresholds")
     ap.add_argument("--thresholds", type=Path, default=None, help="a --calibrate result file")
     ap.add_argument("--table", action="store_true", help="with --rescore: a markdown table per variation")
+    ap.add_argument("--timing", action="store_true", help="time localize alone on frames rendered first")
     a = ap.parse_args()
     if (a.thresholds or a.table) and not a.rescore:
         ap.error("--thresholds and --table apply to --rescore only")
@@ -208,6 +239,11 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {a.cpu if a.cpu is not None else min(os.sched_getaffinity(0))})
     seed0 = a.seed0 if a.seed0 is not None else (CALIBRATION_SEED0 if a.calibrate else 0)
+    if a.timing:
+        if a.legacy or a.calibrate:
+            ap.error("--timing times the verified localizer only (no --legacy, no --calibrate)")
+        timing(a, seed0)
+        return
     recs = []
     t0 = time.perf_counter()
     for i in range(a.trials):
