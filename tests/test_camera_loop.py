@@ -48,7 +48,8 @@ def test_the_grasp_is_planned_from_the_camera_and_scored_against_the_truth(seen)
     assert p["grasp_expected_error_mm"] <= 3.0 and p["localization"]["status"] == "ok"
     # The box was set down turned; the grasp is planned with the yaw the camera saw, not the file's 0.
     assert abs(p["true_object_yaw_deg"]) > 0.5
-    assert abs(p["planned_object_yaw_deg"] - p["true_object_yaw_deg"]) <= m["grasp_pose_error_deg"] + 1e-9
+    # metrics.json rounds to 6 significant digits: two yaws near 1.7 deg are each off by <= 5e-6 deg
+    assert abs(p["planned_object_yaw_deg"] - p["true_object_yaw_deg"]) <= m["grasp_pose_error_deg"] + 1.1e-5
     q = msgs["/object/pose/desired"][0][1].pose.orientation
     assert np.degrees(2 * np.arctan2(q.z, q.w)) == pytest.approx(p["planned_object_yaw_deg"], abs=1e-3)
     desired = msgs["/object/pose/desired"][0][1].pose.position
