@@ -12,6 +12,7 @@ the right answer for such a scene is ``ambiguous``. The localizer never sees thi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -21,6 +22,7 @@ from .camera import Intrinsics
 from .hypotheses import distinct_turns
 from .kinect import KinectNoise
 from .model import ObjectModel
+from .sim_camera import SimDepthCamera
 from .verify import ModelRenderer, VerifyParams
 
 #: Resolution of the test's renders (the twin test's too).
@@ -53,18 +55,19 @@ def placements(model: ObjectModel, half_extent: np.ndarray, max_delta: float = 0
     return out
 
 
-def indistinguishable(scene, max_differ: float = 0.02, intrinsics: Intrinsics = TRUTH_INTRINSICS,
+def indistinguishable(scene, camera: Callable[..., SimDepthCamera], alone: int,
+                      max_differ: float = 0.02, intrinsics: Intrinsics = TRUTH_INTRINSICS,
                       params: VerifyParams | None = None) -> list[int]:
     """Indices of the scene's look-alike distractors (not the twin) that the object's model, placed
-    there, would show the camera within the noise tolerance (see the module's docstring)."""
-    from .scenes import camera, object_pixels
-
+    there, would show the camera within the noise tolerance (see the module's docstring).
+    ``camera(scene, noise, intrinsics)`` builds the scene's simulated camera
+    (:func:`coopkin.vision.scenes.camera`); ``alone``: the pixels the object alone covers at
+    ``intrinsics``."""
     params = params or VerifyParams()
     off = KinectNoise(enabled=False)
     cam = camera(scene, off, intrinsics)
     truth, _ = cam.true_depth()
     ids = cam.geom_ids()
-    alone = object_pixels(scene, intrinsics)
     model = scene.model()
     renderer = ModelRenderer(model, params)
     T_camera_world = transform_inverse(scene.T_world_camera)

@@ -191,7 +191,7 @@ def sample_scene(seed: int, *, kinds: tuple[str, ...] = KINDS, twin_probability:
     if rng.random() < occlusion_probability:
         _place_occluders(scene, rng, max_occlusion)
     if label:
-        scene.indistinct = tuple(indistinguishable(scene))
+        scene.indistinct = tuple(indistinguishable(scene, camera, object_pixels(scene, TRUTH_INTRINSICS)))
     return scene
 
 
