@@ -26,7 +26,7 @@ from coopkin.report import results
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 #: The README's commands this module runs (each exactly as written).
-HERE = {"coopkin run --no-camera", "coopkin run --view --no-camera", "coopkin view runs/carry/run.mcap",
+HERE = {"coopkin run", "coopkin run --no-camera", "coopkin run --view --no-camera", "coopkin view runs/carry/run.mcap",
         "coopkin experiment step", "coopkin experiment singular", "coopkin experiment strategies",
         "coopkin localize --box 0.2 0.2 0.2 --cloud scene.pcd",
         "coopkin ursim --address 127.0.0.2 --version 3"}
@@ -74,6 +74,20 @@ def runs(tmp_path_factory):
         res = coopkin(cmd, cwd)
         assert res.returncode == 0, (cmd, res.stderr[-3000:])
     return cwd
+
+
+def test_headline_main_job_with_the_camera_in_the_loop(tmp_path):
+    """The README's headline command, as written: the grasp planned from the camera's estimate
+    within the grasp's tolerance, the carry held, the tracker's frames scored against the truth."""
+    res = coopkin("coopkin run", tmp_path, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    m = json.loads((tmp_path / "runs" / "carry" / "metrics.json").read_text())
+    p = m["perception"]
+    assert p["grasp_pose_error_mm"] <= 3.0 and p["grasp_pose_error_deg"] <= 1.0
+    assert p["grasp_pose_error_mm"] > 0  # scored against the truth, not the estimate itself
+    for run in ("carry", "carry_speedj_hold_72ms"):
+        assert not m[run]["dropped"] and not m[run]["contact_lost"]
+    assert m["tracking"]["frames"] > 100 and m["tracking"]["lost_frames"] < m["tracking"]["frames"] // 10
 
 
 def test_main_job_log_reproduces_its_rms_and_report_has_stills_and_video(runs):
