@@ -26,7 +26,8 @@ from coopkin.report import results
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 #: The README's commands this module runs (each exactly as written).
-HERE = {"coopkin run", "coopkin run --no-camera", "coopkin run --view --no-camera", "coopkin view runs/carry/run.mcap",
+HERE = {"coopkin run", "coopkin run --no-camera", "coopkin run --view --no-camera",
+        "coopkin view runs/carry/run.mcap",
         "coopkin experiment step", "coopkin experiment singular", "coopkin experiment strategies",
         "coopkin localize --box 0.2 0.2 0.2 --cloud scene.pcd",
         "coopkin ursim --address 127.0.0.2 --version 3"}
