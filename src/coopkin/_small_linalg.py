@@ -88,3 +88,23 @@ def solve(A, b):  # pragma: no cover - compiled
             s -= M[c, k] * x[k]
         x[c] = s / M[c, c]
     return x
+
+
+@njit(cache=True)
+def cholesky_solve(L, b):  # pragma: no cover - compiled
+    """x with L L^T x = b for a lower-triangular L with a positive diagonal (forward, then back
+    substitution)."""
+    n = b.size
+    y = np.empty(n)
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s / L[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= L[k, i] * x[k]
+        x[i] = s / L[i, i]
+    return x

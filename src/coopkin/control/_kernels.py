@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .._small_linalg import cholesky_solve
+
 
 @njit(cache=True)
 def dls_solve(J, v, lambda0, w0, out):  # pragma: no cover - compiled
@@ -19,19 +21,7 @@ def dls_solve(J, v, lambda0, w0, out):  # pragma: no cover - compiled
     lam = lambda0 * (1.0 - w / w0) ** 2 if w < w0 else 0.0
     for i in range(m):
         A[i, i] += lam * lam
-    L = np.linalg.cholesky(A)
-    y = np.empty(m)
-    for i in range(m):
-        s = v[i]
-        for k in range(i):
-            s -= L[i, k] * y[k]
-        y[i] = s / L[i, i]
-    x = np.empty(m)
-    for i in range(m - 1, -1, -1):
-        s = y[i]
-        for k in range(i + 1, m):
-            s -= L[k, i] * x[k]
-        x[i] = s / L[i, i]
+    x = cholesky_solve(np.linalg.cholesky(A), v)
     for j in range(n):
         s = 0.0
         for i in range(m):

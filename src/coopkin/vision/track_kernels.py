@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
 
+from .._small_linalg import cholesky_solve
 from .camera import Intrinsics
 
 #: Cell size of the closest-point grid [m]: the nearest model point is looked up per cell, and a
@@ -132,19 +133,7 @@ def _solve_spd(H, g):  # pragma: no cover - compiled
             for k in range(j):
                 acc -= L[i, k] * L[j, k]
             L[i, j] = np.sqrt(max(acc, 1e-300)) if i == j else acc / L[j, j]
-    y = np.empty(n)
-    for i in range(n):
-        acc = g[i]
-        for k in range(i):
-            acc -= L[i, k] * y[k]
-        y[i] = acc / L[i, i]
-    x = np.empty(n)
-    for i in range(n - 1, -1, -1):
-        acc = y[i]
-        for k in range(i + 1, n):
-            acc -= L[k, i] * x[k]
-        x[i] = acc / L[i, i]
-    return x
+    return cholesky_solve(L, g)
 
 
 @njit(cache=True)
