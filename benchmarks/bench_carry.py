@@ -28,9 +28,9 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from coopkin.carry import GraspParams
 from coopkin.carry_loop import unsupported
 from coopkin.experiments import dual_arm
+from coopkin.grasp import GraspParams
 from coopkin.kinematics import ur5_document
 from coopkin.robots.latency import LatencyModel
 from coopkin.robustness import Spread, TrialSetup, trial

@@ -33,8 +33,8 @@ def main() -> None:
                 t = time.perf_counter()
                 run_one(model, Path(tmp) / f"{on}{k}", RUNS["path"], mcap=on)
                 walls[on].append(time.perf_counter() - t)
-        from coopkin.carry import GraspParams
         from coopkin.experiments.dual_arm import build
+        from coopkin.grasp import GraspParams
         from coopkin.robots.latency import LatencyModel
         from coopkin.spatial import make_transform
 

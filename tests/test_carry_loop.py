@@ -5,9 +5,9 @@ and ground truth to the bit (with fixed and jittered transport delays), and the 
 import numpy as np
 import pytest
 
-from coopkin.carry import GraspParams
 from coopkin.carry_loop import unsupported
 from coopkin.experiments import dual_arm
+from coopkin.grasp import GraspParams
 from coopkin.kinematics import ur5_document
 from coopkin.robots.latency import LatencyModel
 

@@ -4,9 +4,9 @@ arm is left moving and no joint limit is exceeded."""
 import numpy as np
 import pytest
 
-from coopkin.carry import GraspParams
 from coopkin.experiments import dual_arm
 from coopkin.experiments.dual_arm import RunSpec
+from coopkin.grasp import GraspParams
 from coopkin.kinematics import ur5_document
 from coopkin.robots.latency import LatencyModel
 from coopkin.ur.client import ConnectionLost

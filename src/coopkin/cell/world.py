@@ -11,12 +11,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..carry import CarryRunner, GraspError, GraspParams, check_grasp_holds
+from ..carry import CarryRunner
 from ..control import ArmController, make_inverse, make_law
 from ..cooperative import face_stick
 from ..coopspace import CooperativeGains
 from ..errors import ConfigError, PeriodError, UnreachableError, WorkspaceError
 from ..ftsensor import FTSensorSpec, PadSensors
+from ..grasp import GraspError, GraspParams, check_grasp_holds
 from ..kinematics.model import ArmModel, JointLimits
 from ..kinematics.presets import preset, ratings
 from ..monitor import ForceMonitor

@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..carry import CarryLog, GraspParams
+from ..carry import CarryLog
 from ..cooperative import relative_pose
+from ..grasp import GraspParams
 from ..kinematics.model import ArmModel
 from ..kinematics.presets import ratings
 from ..spatial import orientation_error, rotation_angle

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..blend import Blended
-from ..carry import CarryLog, CarryRunner, GraspParams
+from ..carry import CarryLog, CarryRunner
 from ..cell import Cell
 from ..cell.path import object_start
 from ..cell.shipped import document_cell, find_cell
@@ -34,6 +34,7 @@ from ..control import ArmController
 from ..coopspace import CooperativeGains
 from ..errors import ConfigError, CoopkinError
 from ..ftsensor import FTSensorSpec
+from ..grasp import GraspParams
 from ..kinematics.model import ArmModel
 from ..logs import McapLog
 from ..logs.carry import write_carry

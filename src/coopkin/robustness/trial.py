@@ -11,13 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ..carry import GRAVITY, CarryTimeout, GraspParams
+from ..carry import CarryTimeout
 from ..cell import Cell
 from ..cell.world import arm_models, grasp_params, scene_of
 from ..cell.world import build as build_cell
 from ..errors import ConfigError, CoopkinError
 from ..experiments import dual_arm
 from ..ftsensor import SENSORS
+from ..grasp import GRAVITY, GraspParams
 from ..robots.latency import LatencyModel
 from ..sim.scene import PadSpec, SceneSpec
 from ..sim.truth import TruthRecorder
