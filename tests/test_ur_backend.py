@@ -8,13 +8,15 @@ import time
 
 import numpy as np
 import pytest
+from sockets import ursim_process
 
 from coopkin.errors import CoopkinError
 from coopkin.experiments import strategies
 from coopkin.experiments.common import start_configuration
 from coopkin.kinematics import ur5_document
 from coopkin.robots.ur import URControl, URRobot, upload_script
-from coopkin.ur.client import ConnectionLost
+from coopkin.ur.client import ConnectionLost, RTDEClient
+from coopkin.ur.control_script import STALE_CYCLES
 from coopkin.ursim.main import serve
 
 
@@ -25,7 +27,8 @@ def model():
 
 def test_strategies_over_ur_match_the_simulation(model, tmp_path):
     sim_metrics = strategies.run(model, tmp_path / "sim", laws=("PFF",))
-    with serve("127.0.0.51", 3, arm="ur5_document", q0=start_configuration(model) + 0.03):
+    q0 = " ".join(f"{q:.9f}" for q in start_configuration(model) + 0.03)
+    with ursim_process("127.0.0.51", "--arm", "ur5_document", "--q0", q0):
         ur_metrics = strategies.run(model, tmp_path / "ur", backend="ur", host="127.0.0.51", laws=("PFF",))
     a, b = sim_metrics["PFF"], ur_metrics["PFF"]
     assert b["stopped"] == ""
@@ -34,6 +37,8 @@ def test_strategies_over_ur_match_the_simulation(model, tmp_path):
 
 
 def test_killed_client_stops_the_arm_within_the_watchdog_period(model):
+    """A dead PC: its last speed goes stale after STALE_CYCLES cycles and the arm decelerates (timed
+    on the controller's own clock, from an RTDE recorder); the RTDE watchdog (0.1 s) ends the program."""
     client = textwrap.dedent("""
         import numpy as np, sys, time
         from coopkin.kinematics import ur5_document
@@ -45,6 +50,11 @@ def test_killed_client_stops_the_arm_within_the_watchdog_period(model):
             r.wait_period()
     """)
     with serve("127.0.0.52", 3, arm="ur5_document", q0=start_configuration(model)) as sim:
+        recorder = RTDEClient("127.0.0.52", ("timestamp", "actual_qd", "output_int_register_24"),
+                              frequency_hz=125).connect()
+        rows: list[tuple[float, float, int]] = []
+        recorder.on_data.append(lambda v, _: rows.append((v["timestamp"], v["actual_qd"][0],
+                                                          v["output_int_register_24"])))
         proc = subprocess.Popen([sys.executable, "-c", client], stdout=subprocess.PIPE, text=True)
         try:
             assert proc.stdout.readline().strip() == "ready"
@@ -61,10 +71,19 @@ def test_killed_client_stops_the_arm_within_the_watchdog_period(model):
                 time.sleep(0.002)
         finally:
             proc.kill()
+            recorder.close()
+        assert stopped is not None and stopped < 0.5
+        t, qd, echo = (np.array(c) for c in zip(*rows, strict=True))
+        last_command = t[np.argmax(echo == echo.max())]  # the cycle that applied the last command
+        slowing = t[(t > last_command) & (qd < 0.25)][0]
+        # Stale STALE_CYCLES cycles after the last command, decelerating in the next one.
+        assert round((slowing - last_command) / 0.008) <= STALE_CYCLES + 2, (slowing - last_command)
+        deadline = time.perf_counter() + 1.0
+        while not any("watchdog" in m for m in sim.controller.messages) and time.perf_counter() < deadline:
+            time.sleep(0.01)
         trips = [m for m in sim.controller.messages if "watchdog" in m]
         assert trips, "the RTDE watchdog never fired"
-        assert "0.0" in trips[-1] and float(trips[-1].split("for ")[1].split(" s")[0]) <= 3 * 0.008 + 0.008
-        assert stopped is not None and stopped < 0.5
+        assert float(trips[-1].split("for ")[1].split(" s")[0]) <= 0.1 + 0.008
 
 
 def test_second_client_claiming_the_registers_gets_in_use(model):

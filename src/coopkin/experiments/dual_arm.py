@@ -43,7 +43,6 @@ from ..report.figures import plot_paths, plot_series
 from ..robots.latency import LatencyModel
 from ..robots.sim import SimWorld
 from ..sim.scene import PadSpec, SceneSpec
-from ..spatial import make_transform
 from ..team import Member, Team
 from .carry_metrics import carry_metrics
 from .common import KP, write_metrics
@@ -318,10 +317,11 @@ class Placeholder:
 def build_ur(cell: Cell, hosts: tuple[str, ...], speedj_time_s: float | None = None, port_offset: int = 0,
              serve: bool = True):
     """The cell over the network: each arm a UR controller at ``hosts`` (with ``serve``, simulated
-    controllers sharing one world are started here). The pad forces come from each controller's
-    ``actual_TCP_force``. Returns (scene, team_sim or None, team, runner, phases)."""
+    controllers sharing one world are started here, in a process of their own; the world's truth
+    scores the run). The pad forces come from each controller's ``actual_TCP_force``. Returns
+    (scene, team_process or None, team, runner, phases)."""
     from ..robots.ur import URRobot
-    from ..ursim.team import TeamSim
+    from ..ursim.team_process import TeamProcess
 
     pad = PadSpec()
     for i, a in enumerate(cell.arms):
@@ -341,7 +341,7 @@ def build_ur(cell: Cell, hosts: tuple[str, ...], speedj_time_s: float | None = N
                     for a, m, f, o in zip(cell.arms, models, cell.grasp.faces, offsets, strict=True)],
                    cell.object.size)
     _, phases, _, q0 = plan(cell, planner, params)
-    sim = TeamSim(models[0], spec, q0, hosts, port_offset=port_offset) if serve else None
+    sim = TeamProcess(models[0], spec, q0, hosts, port_offset=port_offset) if serve else None
     try:
         robots = [URRobot(m, h, speedj_time_s=speedj_time_s, port_offset=port_offset)
                   for m, h in zip(models, hosts, strict=True)]
@@ -358,17 +358,7 @@ def build_ur(cell: Cell, hosts: tuple[str, ...], speedj_time_s: float | None = N
     def forces() -> list[float]:
         return [max(0.0, -float(r.tcp_force()[:3] @ r.read_state().T_base_tcp[:3, 2])) for r in robots]
 
-    observe = None
-    if sim is not None:
-        mj, d = sim.world.mj_model, sim.world.mj_data
-        box_id = mj.body("box").id
-        tcp_ids = [mj.site(f"{a.name}_tcp").id for a in cell.arms]
-
-        def observe() -> dict:
-            return {"box": make_transform(d.xmat[box_id].reshape(3, 3), d.xpos[box_id]),
-                    "tcp": [make_transform(d.site_xmat[i].reshape(3, 3), d.site_xpos[i]) for i in tcp_ids],
-                    "torque": [a.joint_torque() for a in sim.arms]}
-
+    observe = sim.truth if sim is not None else None
     return spec, sim, team, CarryRunner(team, params, forces, observe), phases
 
 
@@ -402,9 +392,8 @@ def run_network(model: ArmModel | None, out_dir: Path, run: RunSpec | None,
         for mb in team.members:
             mb.robot.close()
         if sim is not None:
-            m_over = sim.overruns
             sim.close()
-    m["controller_overruns"] = m_over if sim is not None else None
+    m["controller_overruns"] = sim.overruns if sim is not None else None
     out_dir.mkdir(parents=True, exist_ok=True)
     _figures(out_dir, log, names, f"{run.title if run else cell.name}, over RTDE")
     write_metrics(out_dir, m)

@@ -25,6 +25,7 @@ from ..ur.control_script import (
     MODE_SERVOJ,
     MODE_SPEEDJ,
     MODE_STOP,
+    STALE_CYCLES,
     control_program,
 )
 from .base import Robot, RobotState
@@ -65,7 +66,10 @@ class URControl:
     """Control authority: uploads the program and writes its registers (24-32)."""
 
     def __init__(self, host: str, period_s: float, speedj_time_s: float | None = None,
-                 port_offset: int = 0, acceleration: float = 15.0) -> None:
+                 port_offset: int = 0, acceleration: float = 15.0, watchdog_s: float = 0.1) -> None:
+        if not period_s < watchdog_s <= 1.0:
+            raise ConfigError(f"watchdog_s must lie in ({period_s}, 1] s (longer than one cycle), "
+                              f"got {watchdog_s}")
         self.host, self.port_offset = host, port_offset
         self.acceleration = float(acceleration)
         self.rtde = RTDEClient(host, ("timestamp", "output_int_register_24", "output_int_register_25",
@@ -85,22 +89,23 @@ class URControl:
         self._values = {n: 0 for n in INPUTS}
         self._values.update({f"input_double_register_{i}": 0.0 for i in range(24, 33)})
         self._write(MODE_STOP, np.zeros(6))
-        # The watchdog trips after three silent control cycles (the issue's bound for a dead PC).
-        upload_script(host, control_program(period_s, speedj_time_s, watchdog_hz=1.0 / (3 * period_s)),
+        # A stale command (2 silent cycles) decelerates the arm; the watchdog ends the program.
+        upload_script(host, control_program(period_s, speedj_time_s, watchdog_hz=1.0 / watchdog_s),
                       SCRIPT_PORT + port_offset)
         self._wait_playing()
         self._heart = threading.Thread(target=self._heartbeat, name=f"ur-heartbeat-{host}", daemon=True)
         self._heart.start()
 
     def _heartbeat(self) -> None:
-        """While no command is being streamed, send stopj each cycle: the program stays alive, and a
-        stalled control loop brings the arm to rest within a cycle. If this process dies, the
-        controller's watchdog stops the arm."""
+        """While no command is being streamed, send stopj each cycle, so the program stays alive
+        (its watchdog) with the arm at rest. The program itself decelerates a stale target after
+        STALE_CYCLES cycles; the heartbeat starts a cycle later, so a control loop that is a few
+        milliseconds late goes on. If this process dies, the controller's watchdog ends the program."""
         n = 0
         while not self._closing:
             try:
                 _, n = self.rtde.wait_next(n)
-                if time.perf_counter() - self._last_write > 1.5 * self.period_s:
+                if time.perf_counter() - self._last_write > (STALE_CYCLES + 1) * self.period_s:
                     self._write(MODE_STOP, np.zeros(6))
             except (ConnectionLost, OSError):
                 return
@@ -218,10 +223,11 @@ def upload_script(host: str, program: str, port: int = SCRIPT_PORT, timeout_s: f
 
 
 class URRobot(Robot):
-    """A UR arm driven with speedj streamed by the controller-side program."""
+    """A UR arm driven with speedj streamed by the controller-side program (a command older than two
+    cycles decelerates the arm; ``watchdog_s`` [s] of silence ends the program)."""
 
     def __init__(self, model: ArmModel, host: str, *, period: float | None = None,
-                 speedj_time_s: float | None = None, port_offset: int = 0) -> None:
+                 speedj_time_s: float | None = None, port_offset: int = 0, watchdog_s: float = 0.1) -> None:
         self.host, self.port_offset, self.speedj_time_s = host, port_offset, speedj_time_s
         self.receive = URReceive(host, port_offset)
         rate = self.receive.rate_hz
@@ -231,7 +237,11 @@ class URRobot(Robot):
             raise PeriodError(f"{host} runs controller {self.receive.rtde.version.major}.x at {rate:.0f} Hz "
                               f"(period {actual} s); the requested period {period} s cannot be honoured")
         super().__init__(model, actual)
-        self.control = URControl(host, actual, speedj_time_s, port_offset)
+        try:
+            self.control = URControl(host, actual, speedj_time_s, port_offset, watchdog_s=watchdog_s)
+        except Exception:
+            self.receive.close()
+            raise
 
     def read_state(self) -> RobotState:
         """State from the receive interface (the controller's own TCP pose)."""

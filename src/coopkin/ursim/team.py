@@ -8,7 +8,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -85,6 +85,8 @@ class TeamSim:
         self.overruns = 0
         #: Clock cycles that raised; each one put every controller of the team in a protective stop.
         self.faults = 0
+        #: Called after every cycle, once the world stepped (its failure is the cycle's).
+        self.after_cycle: Callable[[], None] | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="ursim-team-clock", daemon=True)
         for c in self.controllers:
@@ -116,6 +118,8 @@ class TeamSim:
                 self.world.advance()
                 for a in self.arms:
                     a.refresh()
+                if self.after_cycle is not None:
+                    self.after_cycle()
                 failing = False
             except Exception as exc:  # any failure stops every arm of the team
                 if not failing:
