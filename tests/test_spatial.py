@@ -30,7 +30,10 @@ def test_quaternion_and_rotvec_round_trip(R):
     w = sp.matrix_to_rotvec(R)
     assert np.linalg.norm(w) <= np.pi + 1e-12
     np.testing.assert_allclose(sp.rotvec_to_matrix(w), R, atol=1e-10)
-    np.testing.assert_allclose(sp.quaternion_to_rotvec(sp.rotvec_to_quaternion(w)), w, atol=1e-10)
+    back = sp.quaternion_to_rotvec(sp.rotvec_to_quaternion(w))
+    if abs(np.linalg.norm(w) - np.pi) < 1e-9:  # a half turn: w and -w are the same rotation, and the
+        back = back if back @ w > 0 else -back  # quaternion's w ~ 1e-17 takes either sign by rounding
+    np.testing.assert_allclose(back, w, atol=1e-10)
 
 
 def test_quaternions_of_a_stack_are_each_ones():
