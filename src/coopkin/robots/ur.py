@@ -223,7 +223,7 @@ def upload_script(host: str, program: str, port: int = SCRIPT_PORT, timeout_s: f
 
 
 class URRobot(Robot):
-    """A UR arm driven with speedj streamed by the controller-side program (a command older than two
+    """A UR arm driven with speedj streamed by the controller-side program (a command older than three
     cycles decelerates the arm; ``watchdog_s`` [s] of silence ends the program)."""
 
     def __init__(self, model: ArmModel, host: str, *, period: float | None = None,

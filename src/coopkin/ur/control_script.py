@@ -15,7 +15,7 @@ movej has finished."""
 from __future__ import annotations
 
 #: Control cycles without a new command after which a speedj/servoj target counts as stale.
-STALE_CYCLES = 2
+STALE_CYCLES = 3
 MODE_IDLE, MODE_SPEEDJ, MODE_SERVOJ, MODE_STOP, MODE_QUIT, MODE_MOVEJ = 0, 1, 2, 3, 4, 5
 INPUTS = ("input_int_register_24", "input_int_register_25",
           *(f"input_double_register_{i}" for i in range(24, 33)))
