@@ -59,6 +59,18 @@ def test_a_pad_whose_centre_of_pressure_is_near_its_centre_is_flat():
     assert tilt[0, 1] == pytest.approx(1.0 * (0.03 - 0.01) * 0.008)  # the offset beyond the radius
 
 
+def test_the_rate_grows_with_the_offset_beyond_flat():
+    """With a ramp the rate per metre is the gain at ``ramp`` beyond ``flat_radius``: a third of
+    it a third of the way there, three times it three ramps out (an edge or a corner)."""
+    wrenches = np.array([_wrench((0.01 + d, 0.0), 15.0) for d in (0.005 / 3, 0.005, 0.015)])
+    tilt = PadAlignment(3, max_tilt=0.05, flat_radius=0.01, ramp=0.005).update(wrenches, 3.0, 1.0, 0.008)
+    linear = PadAlignment(3, max_tilt=0.05, flat_radius=0.01).update(wrenches, 3.0, 1.0, 0.008)
+    np.testing.assert_allclose(tilt[:, 1] / linear[:, 1], [1 / 3, 1.0, 3.0], rtol=1e-12)
+    np.testing.assert_array_equal(tilt[:, 0], 0.0)
+    with pytest.raises(ConfigError, match="ramp"):
+        PadAlignment(1, max_tilt=0.01, ramp=-0.001)
+
+
 def test_pads_sit_flat_on_faces_the_bases_turn_away_from():
     """arm1's base turned 0.4 deg about two axes (unknown to the controller): with the admittance
     its pad ends flat on its face while held; with the pads' orientation fixed it stays tilted."""

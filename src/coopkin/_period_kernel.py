@@ -131,16 +131,20 @@ def centre_of_pressure(wrench, min_force):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def align_update(wrench, min_force, gain, flat_radius, max_tilt, dt, tilts):  # pragma: no cover - compiled
+def align_update(wrench, min_force, gain, flat_radius, ramp, max_tilt, dt,
+                 tilts):  # pragma: no cover - compiled
     """Centre-of-pressure admittance of :class:`coopkin.pad_alignment.PadAlignment` (see there):
     each pad's tilt (M, 3) [rad] advanced in place by ``dt`` at ``gain`` [rad/(m s)] on the offset
-    of its centre of pressure beyond ``flat_radius`` [m], within +-``max_tilt``."""
+    of its centre of pressure beyond ``flat_radius`` [m], times that offset over ``ramp`` [m] (0:
+    times 1), within +-``max_tilt``."""
     for i in range(tilts.shape[0]):
         cx, cy = centre_of_pressure(wrench[i], min_force[i])
         r = np.sqrt(cx * cx + cy * cy)
         if r <= flat_radius:
             continue
         beyond = 1.0 - flat_radius / r
+        if ramp > 0.0:
+            beyond *= (r - flat_radius) / ramp
         cx, cy = cx * beyond, cy * beyond
         tilts[i, 0] = min(max(tilts[i, 0] + gain * -cy * dt, -max_tilt), max_tilt)
         tilts[i, 1] = min(max(tilts[i, 1] + gain * cx * dt, -max_tilt), max_tilt)
@@ -219,7 +223,7 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
            m_limit, m_frozen, m_last, m_same, m_counters,  # force monitor
            law_f, law_P, law_int, law_center, law_bound, law_kp, law_ki, law_balance, law_depth,
            touch, held, standoffs, recent, tolerance, lost, lost_periods,  # phase laws
-           tilts, align,  # the pads' tilts and (squeeze gain, held gain, max tilt, flat radius)
+           tilts, align,  # the pads' tilts and (squeeze gain, held gain, max tilt, flat radius, ramp)
            idx, has_encoder, arm_c, arm_s, T_flange_tool, T_base_world, ring, ints, hold_cycles, dt,
            jit_delay, jit_arrival, jit_sent, jit_cmds, jit_state, jit_arrived,  # jittered transport
            T_world_bases, T_base_worlds, R_bases, sticks0, normals, gains, margin,  # team
@@ -277,7 +281,7 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
                        law_depth)
         standoffs[:] = -law_depth
         if align[0] > 0.0:
-            align_update(f_last, touch, align[0], align[3], align[2], dt, tilts)
+            align_update(f_last, touch, align[0], align[3], align[4], align[2], dt, tilts)
     else:
         worst = 0
         for i in range(M):
@@ -290,7 +294,7 @@ def period(mode, k, t, s_in, ds_in, T_ref, twist_ref, T_now,  # this period's re
         squeeze_update(law_f, F, law_P, law_int, law_center, law_bound, law_kp, law_ki, dt, 0.0, law_depth)
         standoffs[:] = -law_depth
         if align[1] > 0.0:
-            align_update(f_last, touch, align[1], align[3], align[2], dt, tilts)
+            align_update(f_last, touch, align[1], align[3], align[4], align[2], dt, tilts)
     # the arms' state: reported joints and TCP pose
     for i in range(M):
         for j in range(6):

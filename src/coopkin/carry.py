@@ -85,7 +85,7 @@ class CarryRunner:
         self.squeeze = SqueezeController(-team.normals, sticks[:, :3, 3], params.squeeze_force,
                                          params.force_gain, params.force_integral_gain, params.max_depth,
                                          per_pad=True)
-        self.align = PadAlignment(n, params.max_tilt, params.flat_radius)
+        self.align = PadAlignment(n, params.max_tilt, params.flat_radius, params.tilt_ramp)
 
     def start_configurations(self, T_world_object: np.ndarray,
                              seeds: Sequence[np.ndarray]) -> list[np.ndarray]:

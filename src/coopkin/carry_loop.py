@@ -105,7 +105,7 @@ class CompiledPeriod:
         self.status = np.zeros(4, dtype=np.int64)
         self._law = (sq.f_target, sq.regulated, sq.integral, sq.center, sq.bound, sq.kp, sq.ki,
                      float(p.squeeze_balance), self.depth)
-        self.align = np.array([p.tilt_gain, p.carry_tilt_gain, p.max_tilt, p.flat_radius])
+        self.align = np.array([p.tilt_gain, p.carry_tilt_gain, p.max_tilt, p.flat_radius, p.tilt_ramp])
         self._gather()
         self._bind()
 

@@ -28,10 +28,12 @@ class GraspParams:
     support has taken the object when the pads carry less than this fraction of the load they
     carried as the place phase began; ``place_search``: how far below the planned end the object is
     lowered (at ``search_speed``) to find its support; ``tilt_gain`` and ``carry_tilt_gain`` [rad/(m
-    s)], ``max_tilt`` [rad] and ``flat_radius`` [m]: how fast each pad turns to sit flat on its face
-    during the squeeze and once the object is held (lift-off, carry, place), how far, and how near
-    its centre the sensed centre of pressure must be for flat (:mod:`coopkin.pad_alignment`; needs
-    the sensors' torques; gains 0: the pads keep their orientation)."""
+    s)], ``max_tilt`` [rad], ``flat_radius`` and ``tilt_ramp`` [m]: how fast each pad turns to sit
+    flat on its face during the squeeze and once the object is held (lift-off, carry, place), how
+    far, how near its centre the sensed centre of pressure must be for flat, and the offset beyond
+    that at which the rate per metre is the gain, slower nearer, faster further
+    (:mod:`coopkin.pad_alignment`; needs the sensors' torques; gains 0: the pads keep their
+    orientation)."""
 
     squeeze_force: float | tuple[float, ...] = 15.0
     force_gain: float = 1e-4
@@ -59,6 +61,7 @@ class GraspParams:
     carry_tilt_gain: float = 0.2
     max_tilt: float = 0.05
     flat_radius: float = 0.01
+    tilt_ramp: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("squeeze_force", "force_gain", "max_depth", "approach_time", "pregrasp_time",
@@ -72,7 +75,7 @@ class GraspParams:
         if not 0 <= self.squeeze_balance <= 1:
             raise ConfigError(f"grasp parameter squeeze_balance must be in [0, 1], got "
                               f"{self.squeeze_balance}")
-        for name in ("tilt_gain", "carry_tilt_gain", "max_tilt", "flat_radius"):
+        for name in ("tilt_gain", "carry_tilt_gain", "max_tilt", "flat_radius", "tilt_ramp"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"grasp parameter {name} must be finite and >= 0, got {v}")

@@ -12,7 +12,10 @@ and brings the opposite side in: the pad yields to the torque the object puts on
 wrist would. It turns until the centre of pressure is within ``flat_radius`` of the pad's centre
 (the rate acts on the offset beyond that radius): near flat, a hundredth of a degree moves the
 centre of pressure of a stiff contact across the whole pad, so a loop that chased the exact centre
-would keep rocking the pad between its edges. Each pad's tilt is the
+would keep rocking the pad between its edges. For the same reason the rate per metre of offset
+grows with the offset (times the offset beyond ``flat_radius`` over ``ramp``): slow near flat, fast
+on an edge or a corner, where the contact cannot rock and a pad left there lets the object pivot
+(0: the same rate per metre everywhere). Each pad's tilt is the
 integral of that rate, clipped to ``max_tilt`` about either axis (so it leaves the bound as soon as
 the torque reverses), and changes only while the pad is in contact."""
 
@@ -38,23 +41,25 @@ def centre_of_pressure(wrenches: npt.ArrayLike, min_force: npt.ArrayLike) -> np.
 class PadAlignment:
     """The tilts (M, 3) [rad, rotation vectors in each TCP frame, z = 0] that turn the pads flat on
     their faces; ``max_tilt`` [rad]: the largest tilt about either axis; ``flat_radius`` [m]: how
-    far from the pad's centre its centre of pressure may be for flat."""
+    far from the pad's centre its centre of pressure may be for flat; ``ramp`` [m]: the offset beyond
+    it at which the rate per metre is the gain (0: everywhere)."""
 
-    def __init__(self, n_pads: int, max_tilt: float, flat_radius: float = 0.0) -> None:
-        for name, v in (("max tilt", max_tilt), ("flat radius", flat_radius)):
+    def __init__(self, n_pads: int, max_tilt: float, flat_radius: float = 0.0, ramp: float = 0.0) -> None:
+        for name, v in (("max tilt", max_tilt), ("flat radius", flat_radius), ("ramp", ramp)):
             if not (np.isfinite(v) and v >= 0):
                 raise ConfigError(f"pad alignment {name} must be finite and >= 0, got {v}")
-        self.max_tilt, self.flat_radius = float(max_tilt), float(flat_radius)
+        self.max_tilt, self.flat_radius, self.ramp = float(max_tilt), float(flat_radius), float(ramp)
         self.tilts = np.zeros((n_pads, 3))
 
     def update(self, wrenches: npt.ArrayLike, min_force: npt.ArrayLike, gain: float, dt: float) -> np.ndarray:
         """Advance by ``dt`` [s] on this period's sensed wrenches (M, 6) at ``gain`` [rad/(m s)]:
-        turning rate per metre of centre-of-pressure offset beyond ``flat_radius``; pads sensing
+        turning rate per metre of centre-of-pressure offset beyond ``flat_radius`` (at ``ramp``
+        beyond it); pads sensing
         less than ``min_force`` [N] hold their tilt. Returns the tilts (M, 3)."""
         if not (np.isfinite(gain) and gain >= 0):
             raise ConfigError(f"pad alignment gain must be finite and >= 0, got {gain}")
         M = self.tilts.shape[0]
         align_update(np.ascontiguousarray(wrenches, dtype=float),
                      np.broadcast_to(np.asarray(min_force, dtype=float), (M,)).copy(), float(gain),
-                     self.flat_radius, self.max_tilt, float(dt), self.tilts)
+                     self.flat_radius, self.ramp, self.max_tilt, float(dt), self.tilts)
         return self.tilts.copy()
