@@ -60,7 +60,7 @@ class GraspParams:
     tilt_gain: float = 0.5
     carry_tilt_gain: float = 0.2
     max_tilt: float = 0.05
-    flat_radius: float = 0.01
+    flat_radius: float = 0.02
     tilt_ramp: float = 0.01
 
     def __post_init__(self) -> None:
