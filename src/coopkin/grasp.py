@@ -60,8 +60,8 @@ class GraspParams:
     tilt_gain: float = 0.5
     carry_tilt_gain: float = 0.2
     max_tilt: float = 0.05
-    flat_radius: float = 0.02
-    tilt_ramp: float = 0.01
+    flat_radius: float = 0.01
+    tilt_ramp: float = 0.02
 
     def __post_init__(self) -> None:
         for name in ("squeeze_force", "force_gain", "max_depth", "approach_time", "pregrasp_time",
