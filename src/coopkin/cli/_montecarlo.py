@@ -66,15 +66,17 @@ def spread_from(items: list[str]):
 
 def setup_from(args: argparse.Namespace):
     """The :class:`TrialSetup` of ``--cell`` (its nominal values are what each draw perturbs) or of
-    the document's ``--run``, with ``--arm`` overriding the presets."""
+    the document's ``--run``, with ``--arm`` overriding the presets (and, for the Monte Carlo,
+    ``--perception``: the camera in the loop)."""
     from ..cell.shipped import find_cell
     from ..robustness import TrialSetup
 
     if args.cell is not None and args.run is not None:
         refuse("--run chooses one of the document's carries; with --cell the cell's own path runs")
+    perception = bool(getattr(args, "perception", False))
     if args.cell is not None:
-        return TrialSetup(arm=args.arm, cell=find_cell(args.cell))
-    return TrialSetup(arm=args.arm, run=args.run or "path")
+        return TrialSetup(arm=args.arm, cell=find_cell(args.cell), perception=perception)
+    return TrialSetup(arm=args.arm, run=args.run or "path", perception=perception)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -90,6 +92,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rerun trial K alone in this process (same --seed and --trials as the run)")
     parser.add_argument("--log", action="store_true",
                         help="write each trial's ROS 2 log as OUT/mcap/trial_K.mcap (none by default)")
+    parser.add_argument("--perception", action="store_true",
+                        help="the camera in the loop in every trial (hand-eye, localization, grasp planned "
+                             "from the estimate, tracker), the camera mount drawn too (spread "
+                             "camera_position_m, camera_angle_rad); refused for a cell without a camera")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -100,7 +106,7 @@ def main(args: argparse.Namespace) -> int:
                  "--replay-trial": args.replay_trial, "--workers": args.workers,
                  "--ray-address": args.ray_address, "--cell": args.cell, "--arm": args.arm,
                  "--run": args.run, "--spread": args.spread or None, "--log": args.log or None,
-                 "--seed": args.seed or None}
+                 "--seed": args.seed or None, "--perception": args.perception or None}
         if any(v is not None for v in given.values()):
             refuse("--merge only combines finished chunks (their seed, spread and setup): "
                    f"{', '.join(k for k, v in given.items() if v is not None)} do not apply")
@@ -132,6 +138,13 @@ def _report(s: dict, args: argparse.Namespace) -> int:
     if e["max"] is not None:
         print(f"object error peak p50 {e['p50']:.2f} / p95 {e['p95']:.2f} / max {e['max']:.2f} mm, "
               f"min squeeze margin {s['min_squeeze_margin']:.2f}")
+    p = s.get("perception")
+    if p is not None:
+        g, gd = p["grasp_pose_error_mm"], p["grasp_pose_error_deg"]
+        print(f"camera in the loop: {p['accepted']} grasps accepted, {p['localized']} boxes localized; "
+              + (f"grasp pose error p50 {g['p50']:.2f} / p95 {g['p95']:.2f} / max {g['max']:.2f} mm, "
+                 f"max {gd['max']:.2f} deg; expected error covered it in {p['expected_error_covered']}"
+                 f"/{p['localized']}" if g["max"] is not None else "no grasp pose to score"))
     print(f"trials {s['trials_wall_s']:.1f} s wall once Ray was up and its workers warm "
           f"(start-up {s['ray_startup_wall_s']:.1f} s, warm-up {s.get('warmup_wall_s', 0.0):.1f} s); "
           f"wrote {s['table']}, {args.out}/summary.json and figures")

@@ -69,40 +69,72 @@ class Perception(NamedTuple):
     nominal_xy: np.ndarray
 
 
-def true_scene(cell: Cell, seed: int, pad: PadSpec | None = None) -> SceneSpec:
-    """The cell's scene with the box set down a seeded offset (up to :data:`PLACEMENT_ERROR`)
-    from the cell's position, turned up to :data:`PLACEMENT_YAW` from its yaw."""
+class TrueWorld(NamedTuple):
+    """Where the simulated cell differs from its file (robustness studies; no estimator reads it):
+    the scene (arm bases, box, camera mount), each arm's encoder zero offsets [rad] (cell order;
+    empty: none) and the half-width [rad] of those offsets that a calibration may assume."""
+
+    scene: SceneSpec
+    encoder_offsets: tuple[np.ndarray, ...] = ()
+    encoder_tolerance_rad: float = 0.0
+
+
+def true_scene(cell: Cell, seed: int, pad: PadSpec | None = None,
+               world: SceneSpec | None = None) -> SceneSpec:
+    """The cell's scene (or ``world``, the truly simulated one) with the box set down a seeded
+    offset (up to :data:`PLACEMENT_ERROR`) from the cell's position, turned up to
+    :data:`PLACEMENT_YAW` from its yaw."""
     pad = pad or PadSpec()
-    scene = scene_of(cell, arm_models(cell, pad), pad)
+    scene = world if world is not None else scene_of(cell, arm_models(cell, pad), pad)
     rng = np.random.default_rng([seed, 9])
     offset = rng.uniform(-PLACEMENT_ERROR, PLACEMENT_ERROR, 2)
     yaw = scene.box_yaw + float(rng.uniform(-PLACEMENT_YAW, PLACEMENT_YAW))
     return replace(scene, box_xy=tuple(float(v) for v in np.asarray(scene.box_xy) + offset), box_yaw=yaw)
 
 
-def handeye_setup(cell: Cell, seed: int) -> CalibrationSetup:
+def handeye_setup(cell: Cell, seed: int, world: TrueWorld | None = None) -> CalibrationSetup:
     """The cell's hand-eye routine: its calibration arm shows the L-block marker to the camera
-    from 20 views between 5 and 35 cm nearer than the object."""
+    from 20 views between 5 and 35 cm nearer than the object. With ``world`` the arm stands on
+    its true base, the camera on its true mount, the encoders read their zero offsets, and the
+    calibration's prior on the joint offsets adds in quadrature the standard deviation of the
+    encoders' zero offsets (uniform within the tolerance: tolerance / sqrt(3))."""
     cam = cell.camera
     T = cam.T_world_camera
-    arm = next(a for a in cell.arms if a.name == (cam.handeye_arm or cell.arms[0].name))
+    i = handeye_arm(cell)
+    arm = cell.arms[i]
     eye = T[:3, 3]
     d = float(np.linalg.norm(box_start(cell) - eye))
-    return CalibrationSetup(arm=_preset_of(arm.preset), T_world_base=np.asarray(arm.T_world_base),
-                            camera_eye=tuple(eye), camera_target=tuple(eye + d * T[:3, 2]),
-                            marker_facing=(0.3, -1.0, 0.6), distance=(d - 0.35, d - 0.05), box_width=0.25,
-                            views=cam.handeye_views, seed=seed)
+    true: dict = {}
+    if world is not None:
+        length, angle = CalibrationSetup.dh_prior
+        true = {"T_world_base": np.asarray(world.scene.mounts[i].T_world_base, float),
+                "T_world_camera": world.scene.T_world_camera,
+                "encoder_offset": tuple(world.encoder_offsets[i]) if world.encoder_offsets else None,
+                "dh_prior": (length, float(np.hypot(angle, world.encoder_tolerance_rad / np.sqrt(3.0))))}
+    return CalibrationSetup(**{"arm": _preset_of(arm.preset), "T_world_base": np.asarray(arm.T_world_base),
+                               "camera_eye": tuple(eye), "camera_target": tuple(eye + d * T[:3, 2]),
+                               "marker_facing": (0.3, -1.0, 0.6), "distance": (d - 0.35, d - 0.05),
+                               "box_width": 0.25, "views": cam.handeye_views, "seed": seed, **true})
+
+
+def handeye_arm(cell: Cell) -> int:
+    """Index of the arm that calibrates the camera (``camera.handeye_arm``, default the first)."""
+    name = cell.camera.handeye_arm or cell.arms[0].name
+    return next(k for k, a in enumerate(cell.arms) if a.name == name)
 
 
 def _preset_of(name: str) -> str:
     return "ur5" if name == "ur5_document" else name
 
 
-def perceive(cell: Cell, seed: int = 0, tolerance: tuple[float, float] | None = None) -> Perception:
+def perceive(cell: Cell, seed: int = 0, tolerance: tuple[float, float] | None = None,
+             world: TrueWorld | None = None, check: bool = True) -> Perception:
     """Calibrate the camera (when the cell asks for it), localize the box in a frame of the
     simulated cell with the arms parked, and decide: GraspRefused (exit 2, with the scores) when
-    the estimate is ambiguous, not found, or its expected error exceeds ``tolerance`` [mm, deg]
-    (default: the cell's grasp tolerance)."""
+    the estimate is ambiguous, not found, or (with ``check``; without it the caller decides with
+    :func:`~coopkin.vision.pipeline.check_graspable`) its expected error exceeds ``tolerance``
+    [mm, deg] (default: the cell's grasp tolerance). ``world``: the cell as truly simulated
+    (default: as its file says); the estimators still know only the file."""
     cam = cell.camera
     if cam.T_world_camera is None:
         raise cell.error("camera", "the camera in the loop needs a camera: give camera.position and "
@@ -114,16 +146,19 @@ def perceive(cell: Cell, seed: int = 0, tolerance: tuple[float, float] | None = 
     if cam.handeye:
         _log.info("hand-eye calibration of the camera with %s (%d views) ...",
                   cam.handeye_arm or cell.arms[0].name, cam.handeye_views)
-        handeye = camera_from_handeye(handeye_setup(cell, seed))
+        T_world_base = np.asarray(cell.arms[handeye_arm(cell)].T_world_base, float)  # as the cell says
+        handeye = camera_from_handeye(handeye_setup(cell, seed, world), T_world_base)
         camera = handeye
     else:  # the cell's pose is taken as calibrated elsewhere: no camera error is expected
         camera = CameraEstimate(np.asarray(cam.T_world_camera, float), 0.0, 0.0, None)
-    truth = true_scene(cell, seed)
+    truth = true_scene(cell, seed, world=None if world is None else world.scene)
     model = box_model(cell.object.size)
-    frame = _parked_frame(truth, cam.T_world_camera, seed)
+    frame = _parked_frame(truth, truth.T_world_camera, seed)
     _log.info("localizing the box in the depth frame ...")
     est = localize_object(VerifiedLocalizer(model), frame, camera, np.asarray(cell.object.size))
-    T = check_graspable(est, *(tolerance or (cell.grasp.tolerance_mm, cell.grasp.tolerance_deg)))
+    T = est.T_world_object
+    if check or T is None:
+        T = check_graspable(est, *(tolerance or (cell.grasp.tolerance_mm, cell.grasp.tolerance_deg)))
     x, y, yaw = planar_pose(T, model.symmetries, cell.object.yaw)
     plan = replace(cell, object=replace(cell.object, xy=(x, y), yaw=yaw))
     return Perception(camera.T_world_camera, handeye, est, plan, truth, model, np.asarray(cell.object.xy))

@@ -43,7 +43,7 @@ def plan(setup: TrialSetup, spread: Spread, trials: int, seed: int, first: int =
 def plan_one(setup: TrialSetup, spread: Spread, seed: int, k: int) -> Call:
     """Trial ``k`` alone: the same draw and noise seed as inside the full run."""
     ss = trial_seed(seed, k)
-    pert = draw(spread, setup.scene(), np.random.default_rng(ss))
+    pert = draw(spread, setup.scene(), np.random.default_rng(ss), camera=setup.perception)
     return setup, pert, int(ss.generate_state(1)[0])
 
 
@@ -88,7 +88,7 @@ def run(setup: TrialSetup, spread: Spread, trials: int, seed: int, out: Path, *,
         map_trials(_warm_worker, [()] * concurrency, concurrency, hard_limit_s=WARMUP_LIMIT_S)
         t_warm = time.perf_counter() - t0
         t0 = time.perf_counter()
-        rows = map_trials(trial, calls, concurrency, hard_limit_s=2 * setup.time_limit_s + 60.0,
+        rows = map_trials(trial, calls, concurrency, hard_limit_s=2 * setup.limit_s + 60.0,
                           on_result=finished)
         t_trials = time.perf_counter() - t0
         bar.close()

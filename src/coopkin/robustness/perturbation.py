@@ -1,26 +1,27 @@
 """The seeded perturbation distribution of a Monte Carlo trial and one draw from it.
 
-Every quantity is drawn uniformly from its range (a base pose: each of its three offsets and each of
-its three rotation-vector components on its own). The controller never sees a draw: it plans with the
-nominal cell, while the simulated world holds the perturbed box and bases, the encoders read with
-their zero errors, the commands travel with the drawn delay and the force readings carry noise and
-bias."""
+Every quantity is drawn uniformly from its range (a base pose, and the camera mount: each of its three
+offsets and each of its three rotation-vector components on its own). The controller never sees a
+draw: it plans with the nominal cell, while the simulated world holds the perturbed box, bases and
+camera mount, the encoders read with their zero errors, the commands travel with the drawn delay and
+the force readings carry noise and bias. The camera mount is drawn last, and only for trials with
+the camera in the loop, so that every other quantity of trial k is the same with or without it."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
 from ..errors import ConfigError
-from ..sim.scene import ArmMount, BoxSpec, SceneSpec
+from ..sim.scene import BoxSpec, SceneSpec
 from ..spatial import make_transform, rotvec_to_matrix
 
 
 @dataclass(frozen=True)
 class Spread:
     """Ranges of the perturbation (half-widths unless a (low, high) pair). Units: fraction, m, rad,
-    control cycles, N."""
+    control cycles, N; the camera mount's (m, rad) act only with the camera in the loop."""
 
     mass_fraction: float = 0.5
     pad_friction: tuple[float, float] = (0.5, 1.2)
@@ -33,6 +34,8 @@ class Spread:
     delay_jitter_cycles: int = 1
     force_noise_n: float = 0.3
     force_bias_n: float = 3.0
+    camera_position_m: float = 0.010
+    camera_angle_rad: float = float(np.radians(1.0))
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -50,7 +53,7 @@ class Spread:
     @classmethod
     def none(cls) -> Spread:
         """No perturbation at all (every draw is the nominal cell)."""
-        return cls(0.0, (0.0, 0.0), (0.0, 0.0), 0.0, 0.0, 0.0, 0.0, (0, 0), 0, 0.0, 0.0)
+        return cls(0.0, (0.0, 0.0), (0.0, 0.0), 0.0, 0.0, 0.0, 0.0, (0, 0), 0, 0.0, 0.0, 0.0, 0.0)
 
     def as_dict(self) -> dict:
         """The spread as plain values (recorded next to the results)."""
@@ -61,7 +64,10 @@ class Spread:
 class Perturbation:
     """One draw. Base errors are (dx, dy, dz [m], rotation vector [rad]) per arm; encoder offsets
     [rad] per arm and joint; the force sensors' noise (standard deviation) and bias bound [N] (each
-    sensor draws its bias in +-bound per axis, seeded)."""
+    sensor draws its bias in +-bound per axis, seeded); ``camera_error`` the camera mount's error in
+    the same form as a base's (None: not drawn, the camera is not in the loop) and
+    ``encoder_tolerance_rad`` the half-width the encoder offsets were drawn from (what a calibration
+    may assume of them, not the draw)."""
 
     mass_kg: float
     pad_friction: float
@@ -74,19 +80,24 @@ class Perturbation:
     force_noise_n: float
     force_bias_n: float
     names: tuple[str, ...] = field(default=())
+    camera_error: tuple[float, ...] | None = None
+    encoder_tolerance_rad: float = 0.0
 
     def scene(self, nominal: SceneSpec) -> SceneSpec:
-        """The perturbed world: box, pads, and every base moved by its error (about its own origin)."""
-        mounts = []
-        for m, e in zip(nominal.mounts, self.base_error, strict=True):
-            T = np.asarray(m.T_world_base, dtype=float)
-            mounts.append(ArmMount(m.name, make_transform(rotvec_to_matrix(np.asarray(e[3:])) @ T[:3, :3],
-                                                          T[:3, 3] + np.asarray(e[:3]))))
+        """The perturbed world: box, pads, every base and (when drawn) the camera mount moved by its
+        error (about its own origin)."""
+        mounts = tuple(replace(m, T_world_base=_moved(m.T_world_base, e))
+                       for m, e in zip(nominal.mounts, self.base_error, strict=True))
         box = BoxSpec(tuple(float(s) for s in self.box_size_m), self.mass_kg, self.box_friction,
                       nominal.box.mesh)
         pad = type(nominal.pad)(**{**asdict(nominal.pad), "friction": self.pad_friction})
+        camera = nominal.T_world_camera
+        if self.camera_error is not None:
+            if camera is None:
+                raise ConfigError("a camera mount error was drawn for a scene without a camera")
+            camera = _moved(camera, self.camera_error)
         return type(nominal)(**{**{f.name: getattr(nominal, f.name) for f in fields(nominal)},
-                                "mounts": tuple(mounts), "box": box, "pad": pad})
+                                "mounts": mounts, "box": box, "pad": pad, "T_world_camera": camera})
 
     def row(self) -> dict[str, float | int]:
         """Flat columns for the results table (see the README for their meaning)."""
@@ -103,7 +114,20 @@ class Perturbation:
             for axis, v in zip("xyz", e[3:], strict=True):
                 out[f"{n}_base_r{axis}_deg"] = float(np.degrees(v))
             out[f"{n}_encoder_offset_max_deg"] = float(np.degrees(np.abs(self.encoder_offset_rad[i]).max()))
+        if self.camera_error is not None:
+            for axis, v in zip("xyz", self.camera_error[:3], strict=True):
+                out[f"camera_d{axis}_mm"] = float(1e3 * v)
+            for axis, v in zip("xyz", self.camera_error[3:], strict=True):
+                out[f"camera_r{axis}_deg"] = float(np.degrees(v))
         return out
+
+
+def _moved(T_world_frame: np.ndarray, error) -> np.ndarray:
+    """A frame moved by ``error`` = (dx, dy, dz [m], rotation vector [rad], world axes) about its
+    own origin."""
+    T = np.asarray(T_world_frame, dtype=float)
+    e = np.asarray(error, dtype=float)
+    return make_transform(rotvec_to_matrix(e[3:]) @ T[:3, :3], T[:3, 3] + e[:3])
 
 
 def trial_seed(seed: int, trial: int) -> np.random.SeedSequence:
@@ -117,8 +141,10 @@ def _sym(rng: np.random.Generator, half: float, size: int | None = None) -> np.n
     return rng.uniform(-half, half, size) if half > 0 else (np.zeros(size) if size else 0.0)
 
 
-def draw(spread: Spread, nominal: SceneSpec, rng: np.random.Generator, dof: int = 6) -> Perturbation:
-    """One perturbation of ``nominal`` from ``spread``."""
+def draw(spread: Spread, nominal: SceneSpec, rng: np.random.Generator, dof: int = 6,
+         camera: bool = False) -> Perturbation:
+    """One perturbation of ``nominal`` from ``spread``; with ``camera`` the camera mount too (drawn
+    after everything else)."""
     names = tuple(m.name for m in nominal.mounts)
     b = nominal.box
     if b.mesh is not None and spread.box_size_m > 0:
@@ -134,5 +160,11 @@ def draw(spread: Spread, nominal: SceneSpec, rng: np.random.Generator, dof: int 
     delay = int(rng.integers(spread.delay_cycles[0], spread.delay_cycles[1] + 1))
     noise = float(rng.uniform(0.0, spread.force_noise_n)) if spread.force_noise_n > 0 else 0.0
     bias = float(rng.uniform(0.0, spread.force_bias_n)) if spread.force_bias_n > 0 else 0.0
+    cam = None
+    if camera:
+        if nominal.T_world_camera is None:
+            raise ConfigError("the camera mount cannot be perturbed: the cell has no camera")
+        cam = tuple(float(v) for v in np.concatenate([_sym(rng, spread.camera_position_m, 3),
+                                                      _sym(rng, spread.camera_angle_rad, 3)]))
     return Perturbation(float(mass), pad_mu, box_mu, size, base, enc, delay, int(spread.delay_jitter_cycles),
-                        noise, bias, names)
+                        noise, bias, names, cam, spread.encoder_offset_rad)

@@ -64,9 +64,26 @@ def _pct(v: np.ndarray) -> dict[str, float | None]:
     return {"p50": float(np.percentile(v, 50)), "p95": float(np.percentile(v, 95)), "max": float(v.max())}
 
 
+def _perception(rows: Sequence[dict]) -> dict | None:
+    """With the camera in the loop: trials whose grasp was accepted, the grasp pose error over the
+    trials that localized the box (accepted or not), how often the expected error covered it, the
+    tracker's error over the carries."""
+    seen = [r for r in rows if r.get("grasp_pose_error_mm") is not None]
+    if not any(r.get("grasp_accepted") is not None for r in rows):
+        return None
+    return {"accepted": sum(bool(r.get("grasp_accepted")) for r in rows), "localized": len(seen),
+            "expected_error_covered": sum(bool(r.get("grasp_error_covered")) for r in seen),
+            **{k: _pct(_values(seen, k)) for k in ("grasp_pose_error_mm", "grasp_pose_error_deg",
+                                                   "grasp_pose_error_arm_mm", "grasp_expected_error_mm",
+                                                   "grasp_expected_error_deg", "handeye_camera_error_mm")},
+            **{k: _pct(_values(rows, k)) for k in ("tracking_position_error_mm_median",
+                                                   "tracking_position_error_mm_p95")}}
+
+
 def summarize(rows: Sequence[dict]) -> dict:
     """Rates and distributions over the trials; ``failures`` lists every trial that was not ``ok``,
-    ``contact_losses`` every trial in which a pad's true force reached 0 while it held the object."""
+    ``contact_losses`` every trial in which a pad's true force reached 0 while it held the object;
+    ``perception`` (with the camera in the loop) the grasp and tracking figures."""
     n = len(rows)
     ran = [r for r in rows if r.get("status") in ("ok", "stopped", "dropped")]
     margin = _values(ran, "min_squeeze_margin")
@@ -91,6 +108,7 @@ def summarize(rows: Sequence[dict]) -> dict:
                       "message": r.get("message", "")} for r in rows if r.get("status") != "ok"],
         "contact_losses": [{"trial": r.get("trial"), "seed": r.get("seed"), "status": r.get("status"),
                             "delay_cycles": r.get("delay_cycles")} for r in rows if r.get("contact_lost")],
+        "perception": _perception(rows),
     }
 
 

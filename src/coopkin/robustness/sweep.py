@@ -102,7 +102,7 @@ def run(setup: TrialSetup, points: list[dict[str, float]], out: Path, *, trials:
         t_up = time.perf_counter() - t_up
         bar = progress.bar(len(calls), "sweep", "trial")
         t0 = time.perf_counter()
-        results = map_trials(trial, calls, concurrency, hard_limit_s=2 * setup.time_limit_s + 60.0,
+        results = map_trials(trial, calls, concurrency, hard_limit_s=2 * setup.limit_s + 60.0,
                              on_result=lambda i, r: bar.update(1))
         bar.close()
         t_trials = time.perf_counter() - t0

@@ -25,6 +25,10 @@ from ..sim.truth import TruthRecorder
 from .perturbation import Perturbation, Spread, draw
 
 HELD = ("lift-off", "carry", "place")
+#: Wall-clock bound [s] of a trial, and of one with the camera in the loop (hand-eye calibration,
+#: localization and the tracker at 30 Hz during the carry, on one core).
+TIME_LIMIT_S = 60.0
+PERCEPTION_TIME_LIMIT_S = 300.0
 #: Error [m] below the reference height beyond which the box has fallen (dropped).
 DROP_HEIGHT = 0.03
 
@@ -35,8 +39,11 @@ class TrialSetup:
     the carry ``run``, a name of ``dual_arm.RUNS`` or a
     :class:`~coopkin.experiments.dual_arm.RunSpec`), and what overrides it (None: the cell's own):
     the arm preset, grasp settings, gain, period and the force sensor model (a key of
-    :data:`coopkin.ftsensor.SENSORS`, its noise and bias replaced by each draw); the wall-clock
-    bound [s] and how long [s] the world runs on after a stop to see whether the box falls."""
+    :data:`coopkin.ftsensor.SENSORS`, its noise and bias replaced by each draw); with ``perception``
+    the camera in the loop (:mod:`coopkin.robustness.perceived`; the draw then moves the camera
+    mount); the wall-clock bound [s] (None: :data:`TIME_LIMIT_S`, with perception
+    :data:`PERCEPTION_TIME_LIMIT_S`) and how long [s] the world runs on after a stop to see whether
+    the box falls."""
 
     arm: str | None = None
     run: str | dual_arm.RunSpec = "path"
@@ -45,7 +52,8 @@ class TrialSetup:
     kp: float | None = None
     period: float | None = None
     sensor: str | None = None
-    time_limit_s: float = 60.0
+    perception: bool = False
+    time_limit_s: float | None = None
     settle_s: float = 2.0
 
     def __post_init__(self) -> None:
@@ -58,7 +66,14 @@ class TrialSetup:
         if self.cell is not None and self.run != "path":
             raise ConfigError("a run chooses one of the document's carries; with a cell the cell's own "
                               "path runs")
-        name = self.nominal().controller.force_sensor
+        cell = self.nominal()
+        if self.perception and cell.camera.T_world_camera is None:
+            raise ConfigError(f"the cell {cell.name!r} has no camera: perception needs camera.position and "
+                              "camera.target")
+        if self.perception and cell.object.mesh is not None:
+            raise ConfigError(f"the cell {cell.name!r} holds a mesh object: the camera in the loop localizes "
+                              "box objects only")
+        name = cell.controller.force_sensor
         if name not in SENSORS:
             raise ConfigError(f"the Monte Carlo perturbs the pad force sensors' noise and bias; the "
                               f"sensor {name!r} has none: choose one of {sorted(SENSORS)}")
@@ -93,6 +108,13 @@ class TrialSetup:
                 c = c.override(key, value)
         return c
 
+    @property
+    def limit_s(self) -> float:
+        """The wall-clock bound [s] of one trial."""
+        if self.time_limit_s is not None:
+            return self.time_limit_s
+        return PERCEPTION_TIME_LIMIT_S if self.perception else TIME_LIMIT_S
+
     def grasp(self) -> GraspParams:
         """The grasp settings (default: the cell's squeeze force)."""
         return self.params if self.params is not None else grasp_params(self.nominal())
@@ -107,7 +129,8 @@ class TrialSetup:
         c = self.nominal()
         run = None if self.cell is not None else getattr(self.run, "name", self.run)
         return {"cell": c.summary(), "run": run, "kp": c.controller.kp, "period_s": c.controller.period,
-                "squeeze_force_n": self.grasp().squeeze_force, "time_limit_s": self.time_limit_s}
+                "squeeze_force_n": self.grasp().squeeze_force, "perception": self.perception,
+                "time_limit_s": self.limit_s}
 
 
 def _score(setup: TrialSetup, pert: Perturbation, rec: TruthRecorder, log, model, world,
@@ -196,37 +219,58 @@ def trial(setup: TrialSetup, perturbation: Perturbation, seed: int, mcap: Path |
     """Run one carry of ``setup`` in the world perturbed by ``perturbation``; ``seed`` drives the
     sensor noise and the delay jitter; with ``mcap`` the carry's ROS 2 log is written there. Returns
     one flat row: the perturbation, then the outcome (``status`` ok / stopped / dropped / refused /
-    timeout / error) and timing fields ``*_wall_s`` (``warmup_wall_s``: this process's
-    :func:`warm_up`, outside the trial's time bound)."""
+    timeout / error; with perception the grasp and tracking columns of
+    :mod:`coopkin.robustness.perceived`, a grasp refused before motion being ``refused``) and timing
+    fields ``*_wall_s`` (``warmup_wall_s``: this process's :func:`warm_up`, outside the trial's time
+    bound)."""
     warm = warm_up()
     t0 = time.perf_counter()
     row: dict = {**perturbation.row(), "status": "error", "message": "", "warmup_wall_s": warm}
+    seen = None
     try:
         cell = setup.nominal()
+        truth = perturbation.scene(setup.scene())
+        if setup.perception:  # imported here: a trial without the camera loads no vision library
+            from .perceived import perceive_trial
+
+            seen = perceive_trial(cell, perturbation, truth, seed, row)
+            cell, truth = seen.plan, seen.truth
         delay = perturbation.delay_cycles
         latency = LatencyModel(delay, 0.0, perturbation.jitter_cycles if delay else 0, seed)
         sensor = replace(SENSORS[cell.controller.force_sensor], noise_force=perturbation.force_noise_n,
                          bias_force=perturbation.force_bias_n)
         cw = build_cell(cell, latency, seed=seed, params=setup.grasp(), sensor=sensor,
-                        truth=perturbation.scene(setup.scene()),
-                        encoder_offsets=[np.asarray(o) for o in perturbation.encoder_offset_rad])
+                        truth=truth, encoder_offsets=[np.asarray(o) for o in perturbation.encoder_offset_rad])
     except CoopkinError as exc:
         row.update(status="refused", message=str(exc), trial_wall_s=time.perf_counter() - t0)
         return row
+    except Exception as exc:  # perceiving raised: reported as a row, the run goes on
+        row.update(status="error", message=f"{type(exc).__name__}: {exc}",
+                   trial_wall_s=time.perf_counter() - t0)
+        return row
     world, team, runner = cw.world, cw.team, cw.runner
     names = [m.name for m in team.members]
-    runner.deadline = t0 + setup.time_limit_s
+    runner.deadline = t0 + setup.limit_s
     t_build = time.perf_counter()
+    camera = None
     try:
+        if seen is not None:
+            from .perceived import track
+
+            camera = track(seen, cw, seed)
         log = runner.run(cw.T_world_object0, cw.phases)
         row.update(_score(setup, perturbation, runner.truth, log, team.members[0].robot.model, world,
                           team.normals))
         row["status"] = ("dropped" if row["dropped"] else "stopped" if row["stopped"] else "ok")
         row["message"] = row.pop("stopped")
+        if camera is not None:
+            from .perceived import tracking_columns
+
+            row.update(tracking_columns(camera))
         if mcap is not None:
             _write_mcap(mcap, log, world, cw.scene, names, row)
     except CarryTimeout as exc:
-        row.update(status="timeout", message=f"{exc} ({setup.time_limit_s:.0f} s)")
+        row.update(status="timeout", message=f"{exc} ({setup.limit_s:.0f} s)")
     except Exception as exc:  # a trial reports every failure as a row; the run goes on
         row.update(status="error", message=f"{type(exc).__name__}: {exc}")
     row["build_wall_s"] = t_build - t0

@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from ..errors import UnreachableError
+from ..errors import ConfigError, UnreachableError
 from ..kinematics import forward_kinematics, ik_ur_all, link_frames, preset
 from ..kinematics.model import ArmModel
 from ..sim.arm_mjcf import ServoParams, add_arm, new_spec
@@ -59,7 +59,11 @@ class CalibrationSetup:
     (:mod:`coopkin.vision.handeye_kinematic`), a zero-mean prior of ``dh_prior`` ([m], [rad]: the
     manufacturing tolerance it assumes) on each. With ``any_branch`` each view takes a random one of
     the inverse kinematics' solutions (elbow, shoulder, wrist), which spreads the joint angles the
-    kinematic calibration needs; otherwise the one nearest the first view's."""
+    kinematic calibration needs; otherwise the one nearest the first view's.
+
+    The camera is mounted at ``T_world_camera`` when given (e.g. a perturbed mount; default
+    look_at(camera_eye, camera_target)); the arm's encoders read ``encoder_offset`` [rad] (one per
+    joint, unknown to the calibration) above its true joint angles."""
 
     arm: str = "ur5"
     T_world_base: np.ndarray = field(default_factory=lambda: make_transform(rot_z(0.4), [0.3, -0.2, 0.0]))
@@ -82,6 +86,8 @@ class CalibrationSetup:
     dh_prior: tuple[float, float] = (0.001, np.radians(0.1))
     any_branch: bool = True
     seed: int = 0
+    T_world_camera: np.ndarray | None = None
+    encoder_offset: tuple[float, ...] | None = None
 
     def T_tool_marker(self) -> np.ndarray:
         """Marker pose on the tool: ``marker_facing`` along the tool z axis, the block's nearest
@@ -320,7 +326,12 @@ def simulate_calibration(setup: CalibrationSetup | None = None) -> SimCalibratio
     T_tool_marker = setup.T_tool_marker()
     mj_model = calibration_scene(built, setup.T_world_base, T_tool_marker).compile()
     mj_data = mujoco.MjData(mj_model)
-    T_world_camera = look_at(setup.camera_eye, setup.camera_target)
+    T_world_camera = (look_at(setup.camera_eye, setup.camera_target) if setup.T_world_camera is None
+                      else np.asarray(setup.T_world_camera, dtype=float))
+    offset = np.zeros(model.dof) if setup.encoder_offset is None else np.asarray(setup.encoder_offset, float)
+    if offset.shape != (model.dof,) or not np.isfinite(offset).all():
+        raise ConfigError(f"encoder_offset needs {model.dof} finite joint offsets [rad], "
+                          f"got {setup.encoder_offset}")
     T_base_camera_true = transform_inverse(setup.T_world_base) @ T_world_camera
     camera = SimDepthCamera(mj_model, mj_data, T_world_camera, Intrinsics.from_fov(), setup.noise, setup.seed)
     T_base_camera_guess = _perturbed(T_base_camera_true, setup.guess_error, rng)
@@ -337,7 +348,7 @@ def simulate_calibration(setup: CalibrationSetup | None = None) -> SimCalibratio
         tried += 1
         mj_data.qpos[:6] = q
         mujoco.mj_forward(mj_model, mj_data)
-        q_read = q + encoder.normal(scale=setup.encoder_sigma, size=q.shape)
+        q_read = q + offset + encoder.normal(scale=setup.encoder_sigma, size=q.shape)
         prior = T_cm if correction is None else correction @ T_cm
         r = radius if correction is None else float(np.linalg.norm(_L_BLOCK_HALF)) + CORRECTED_MARGIN
         frame = _mask_near(camera.capture(float(tried)), prior[:3, 3], r, up)

@@ -88,14 +88,17 @@ LOCALIZATION_RMS = ((1.5, 1.7, 0.4), (np.inf, 2.1, 1.2))
 CELL_ERROR_MODEL = ((1.35, 1.65), (0.66, 0.29), (1.18, 3.03))
 
 
-def camera_from_handeye(setup: CalibrationSetup) -> CameraEstimate:
-    """Run the simulated calibration and express the camera in the world frame (the calibration's
-    unobservable first-joint errors counted with the prior it assumes, ``setup.dh_prior``)."""
+def camera_from_handeye(setup: CalibrationSetup, T_world_base: np.ndarray | None = None) -> CameraEstimate:
+    """Run the simulated calibration and express the camera in the world frame through the
+    calibrating arm's base as the cell gives it, ``T_world_base`` (default: ``setup.T_world_base``,
+    where the simulated arm stands), the calibration's unobservable first-joint errors counted with
+    the prior it assumes, ``setup.dh_prior``."""
     sim = simulate_calibration(setup)
     cal = sim.calibration
-    return CameraEstimate(setup.T_world_base @ sim.T_base_camera, float(cal.predicted_error_mm),
+    T_base = np.asarray(setup.T_world_base if T_world_base is None else T_world_base, float)
+    return CameraEstimate(T_base @ sim.T_base_camera, float(cal.predicted_error_mm),
                           float(cal.predicted_error_deg), sim, np.asarray(cal.covariance, float),
-                          np.asarray(setup.T_world_base, float), tuple(setup.dh_prior))
+                          T_base, tuple(setup.dh_prior))
 
 
 #: Fraction of the points left out at each end of a measured extent (the points of a face seen
