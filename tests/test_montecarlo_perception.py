@@ -2,10 +2,14 @@
 recorded, the grasp planned from the camera's estimate in the perturbed world and scored against
 the truth, the tracker during the carry, the replay of a trial identical, and the refusals.
 
-Slow: two perceived trials and a replay of one (hand-eye calibration, localization and a tracked
-1 cm lift each); the draw and refusal tests are fast."""
+Slow: two perceived trials (hand-eye calibration, localization and a tracked 1 cm lift each): one
+in a Monte Carlo run on Ray (one worker), the same one replayed alone by ``--replay-trial``; the draw
+and refusal tests are fast."""
 
 import dataclasses
+import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -14,9 +18,9 @@ from coopkin.cell.shipped import document_cell
 from coopkin.cli import main
 from coopkin.errors import ConfigError
 from coopkin.experiments.dual_arm import RunSpec
-from coopkin.robustness import Spread, TrialSetup, trial
-from coopkin.robustness.montecarlo import plan_one, run
-from coopkin.robustness.results import TIMING_SUFFIX, summarize
+from coopkin.robustness import Spread, TrialSetup
+from coopkin.robustness.montecarlo import plan_one
+from coopkin.robustness.results import TIMING_SUFFIX, read_table, summarize
 from coopkin.robustness.trial import PERCEPTION_TIME_LIMIT_S, TIME_LIMIT_S
 
 #: The document's cell (its camera, hand-eye with arm1) on a 1 cm lift: what the camera does is
@@ -61,14 +65,25 @@ def test_perception_is_refused_where_it_cannot_act(tmp_path):
     assert main([*args, "--spread", "camera_position_m=-0.001"]) == 2
 
 
+def coopkin(*argv, cwd):
+    return subprocess.run([sys.executable, "-m", "coopkin", *argv], capture_output=True, text=True, cwd=cwd,
+                          timeout=600)
+
+
 @pytest.fixture(scope="module")
 def perceived(tmp_path_factory):
-    """Two perceived trials: trial 1 of the run seeded 3, then the same trial replayed alone by the
-    Monte Carlo's ``--replay-trial``."""
-    row = trial(*plan_one(SEEN, Spread(), 3, 1))
-    out = tmp_path_factory.mktemp("mcperc")
-    replay = run(SEEN, Spread(), 2, 3, out, replay=1)["replay"]
-    return [row], replay
+    """Trial 1 of the perceived Monte Carlo seeded 3 on the document's cell with a 1 cm lift, run on
+    Ray (one worker), and the same trial replayed alone: (its row in the table, the replay's row)."""
+    tmp = tmp_path_factory.mktemp("mcperc")
+    text = document_cell().source.read_text()
+    (tmp / "lift.toml").write_text(text.replace("lift = 0.10", "lift = 0.01").replace("radius = 0.20",
+                                                                                       "radius = 0.0"))
+    args = ["experiment", "montecarlo", "--perception", "--cell", "lift.toml", "--seed", "3"]
+    ran = coopkin(*args, "--first-trial", "1", "--trials", "1", "--workers", "1", "--out", "run", cwd=tmp)
+    assert ran.returncode in (0, 1), ran.stderr[-3000:]
+    again = coopkin(*args, "--trials", "2", "--replay-trial", "1", "--out", "replay", cwd=tmp)
+    assert again.returncode in (0, 1), again.stderr[-3000:]
+    return read_table(tmp / "run" / "trials.parquet"), json.loads(again.stdout.strip().splitlines()[-1])
 
 
 def test_each_perceived_trial_grasps_from_the_camera_and_is_scored_on_the_truth(perceived):
@@ -83,7 +98,10 @@ def test_each_perceived_trial_grasps_from_the_camera_and_is_scored_on_the_truth(
         assert np.isfinite(r["grasp_pose_error_mm"]) and r["grasp_pose_error_mm"] <= 3.0 + base_mm
         assert 0.0 <= r["grasp_pose_error_deg"] <= 1.5
         assert 0.0 < r["grasp_expected_error_mm"] <= 3.0 and 0.0 < r["grasp_expected_error_deg"] <= 1.0
-        assert r["handeye_camera_error_mm"] < 15.0 and r["localization_status"] == "ok"
+        # The camera's estimate is off by about arm1's base error carried to the camera (1.6 m away).
+        b = np.array([r[f"arm1_base_{c}"] for c in ("dx_mm", "dy_mm", "dz_mm", "rx_deg", "ry_deg", "rz_deg")])
+        reach_mm = np.linalg.norm(b[:3]) + np.radians(np.linalg.norm(b[3:])) * 1630.0
+        assert r["handeye_camera_error_mm"] <= 5.0 + reach_mm and r["localization_status"] == "ok"
         assert r["tracking_frames"] > 30 and r["tracking_position_error_mm_median"] < 15.0
         assert r["tracking_position_error_mm_p95"] >= r["tracking_position_error_mm_median"]
         assert not r["dropped"] and r["object_error_peak_mm"] < 20.0
@@ -95,5 +113,4 @@ def test_each_perceived_trial_grasps_from_the_camera_and_is_scored_on_the_truth(
 def test_a_perceived_trial_replays_identically(perceived):
     rows, replay = perceived
     assert replay["trial"] == 1 and replay["seed"] == 3
-    assert {k: v for k, v in _untimed(replay).items() if k not in ("trial", "seed", "noise_seed")} \
-        == _untimed(rows[0])
+    assert _untimed(replay) == _untimed(rows[0]) and rows[0]["trial"] == 1

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import os
 import socket
+import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -24,6 +25,19 @@ ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_N
 LOCAL_IP = "127.0.0.1"
 #: Object store of a local instance [bytes]: trials exchange only small rows.
 OBJECT_STORE_BYTES = 200 * 2**20
+
+
+def one_thread() -> None:
+    """Run this process's trials as a Ray worker does, on one thread: :data:`ONE_THREAD` set for
+    the libraries that read it when they load (Open3D's OpenMP, loaded by the first trial with the
+    camera) and numba's threads set now, so that a replay here is bit for bit the run's trial (a
+    multi-threaded ICP sums in another order, and the grasp planned from it differs in its last
+    digits)."""
+    os.environ.update(ONE_THREAD)
+    if "numba" in sys.modules:
+        import numba
+
+        numba.set_num_threads(1)
 
 
 def _ray():

@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import progress
 from ..errors import ConfigError
-from .cluster import map_trials, ray_session
+from .cluster import map_trials, one_thread, ray_session
 from .perturbation import Perturbation, Spread, draw, trial_seed
 from .results import figures, read_table, summarize, write_table
 from .trial import TrialSetup, trial, warm_up
@@ -68,6 +68,7 @@ def run(setup: TrialSetup, spread: Spread, trials: int, seed: int, out: Path, *,
     meta = {"seed": seed, "spread": spread.as_dict(), "setup": setup.describe()}
     out.mkdir(parents=True, exist_ok=True)
     if replay is not None:
+        one_thread()  # as in a worker: the row is the run's, bit for bit
         row = _label(replay, seed, calls[0], trial(*calls[0]))
         path = out / f"trial_{replay}.json"
         path.write_text(json.dumps({**meta, "row": row}, indent=2, default=str) + "\n")
