@@ -1,7 +1,8 @@
 """Tracking benchmark: moving sequences built from randomized scenes (the scene generator's
 variations: box sizes cube to 3:1, L and T blocks, camera 0.8-2.5 m, look-alikes, arm links, clutter,
 occluders up to 50 %, Kinect-v1 noise). Three kinds: fast motion (peaks 0.2 m/s, 0.5 rad/s), heavy
-occlusion (a pad or forearm between camera and object, motion at half that) and poor initialization
+occlusion (a pad or forearm between camera and object hiding 20-50 % of it at the start, motion at
+half that) and poor initialization
 (2 cm / 10 deg off). Every sequence also starts from a wrong pose (poor init: the 2 cm / 10 deg one;
 the others alternate a 90 deg flip and a 3 cm offset) and forces a loss half way: the recovery after
 each is timed (simulated time to the first of >= 1 s of right frames, plus the CPU time of the
@@ -33,7 +34,7 @@ import numpy as np
 from coopkin.spatial import make_transform, rot_x, rot_y, rot_z, rotvec_to_matrix, transform_inverse
 from coopkin.vision.camera import DepthFrame
 from coopkin.vision.model import rotation_error_deg
-from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, camera, move_object, sample_scene
+from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, Scene, camera, move_object, sample_scene
 from coopkin.vision.se3 import rotation_angles
 from coopkin.vision.tracker import ParticleTracker, TrackerParams
 from coopkin.vision.verified import VerifiedLocalizer
@@ -46,6 +47,10 @@ FPS = 30.0
 NEAR_BAND_M = 1.5
 #: Accuracy frames skip this long after the start and after the forced loss [s].
 SETTLE_S = 1.0
+#: Least fraction of the object an occluder hides at the start of a heavy-occlusion sequence
+#: (alternating by index: the generator's draws reach 20-50 % only on some seeds).
+MIN_OCCLUSION = (0.2, 0.3)
+OCCLUSION_TRIES = 30
 log = logging.getLogger("bench_tracking")
 
 
@@ -84,17 +89,30 @@ def wrong_start(kind: str, index: int, T: np.ndarray, rng: np.random.Generator,
     return "3 cm offset", T @ make_transform(p=[0.03, 0.0, 0.0])
 
 
+def sequence_scene(kind: str, index: int) -> tuple[int, Scene]:
+    """The seed and scene of a sequence (even index: camera up to 1.5 m, odd: beyond). Heavy
+    occlusion walks the seeds (steps of 1000) to the first scene whose occluder hides at least
+    :data:`MIN_OCCLUSION` of the object at the start (the generator's draw is often less)."""
+    seed = 500 + 10 * KINDS.index(kind) + index
+    near = index % 2 == 0
+    occluded = kind == "heavy occlusion"
+    least = MIN_OCCLUSION[index % len(MIN_OCCLUSION)] if occluded else 0.0
+    for step in range(OCCLUSION_TRIES):
+        scene = sample_scene(
+            seed + 1000 * step,
+            twin_probability=0.0,
+            occlusion_probability=1.0 if occluded else 0.0,
+            distance=(0.8, NEAR_BAND_M) if near else (NEAR_BAND_M, 2.5),
+        )
+        if (scene.occlusion >= least and scene.occluders) or not occluded:
+            return seed + 1000 * step, scene
+    raise RuntimeError(f"no heavy-occlusion scene from seed {seed} in {OCCLUSION_TRIES} tries")
+
+
 def render(kind: str, index: int, seconds: float, cache: Path | None = None) -> dict:
     """The frames of one sequence (rendered once; with ``cache`` kept there as float32 depth and
     read back by a later run), its truth and its wrong initial pose."""
-    seed = 500 + 10 * KINDS.index(kind) + index
-    near = index % 2 == 0
-    scene = sample_scene(
-        seed,
-        twin_probability=0.0,
-        occlusion_probability=1.0 if kind == "heavy occlusion" else 0.0,
-        distance=(0.8, NEAR_BAND_M) if near else (NEAR_BAND_M, 2.5),
-    )
+    seed, scene = sequence_scene(kind, index)
     cam = camera(scene)
     fast = kind == "fast motion"
     T_cw = transform_inverse(scene.T_world_camera)
