@@ -79,6 +79,7 @@ def test_depth_likelihood_matches_the_vectorised_reference():
     used = np.isfinite(r) & (r >= -margin)
     ref = np.where(used, np.maximum(-0.5 * (r / s) ** 2, miss), hidden)
     ref = np.where(inside, ref, miss).sum(axis=1)
-    ref_match = (used & (np.abs(r) < 2 * s)).sum(axis=1) / np.maximum(inside.sum(axis=1), 1)
-    assert 0 < inside.mean() < 1
+    judged = inside & used  # hidden points (occluded, no depth) do not lower the match fraction
+    ref_match = (judged & (np.abs(r) < 2 * s)).sum(axis=1) / np.maximum(judged.sum(axis=1), 1)
+    assert 0 < inside.mean() < 1 and (inside & ~used).any()
     assert np.allclose(ll, ref) and np.allclose(match, ref_match)

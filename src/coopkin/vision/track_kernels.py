@@ -196,9 +196,10 @@ def depth_log_likelihood(depth: np.ndarray, K: Intrinsics, R: np.ndarray, p: np.
                          ll_hidden: float) -> tuple[np.ndarray, np.ndarray]:
     """Per particle (rotations R (n, 3, 3), positions p (n, 3)) the summed log-likelihood of the
     model points ``pts`` (object frame) against the measured depth, and the fraction of the points
-    inside the image that match within 2 ``sigma``: a point whose pixel is more than
-    ``occlusion_margin`` in front is hidden (``ll_hidden``), one outside the image, or behind
-    something far off, scores at most ``ll_miss``."""
+    the image can judge that match within 2 ``sigma``: a point whose pixel is more than
+    ``occlusion_margin`` in front, or has no depth, is hidden (``ll_hidden``; not judged, so an
+    occluder does not lower the fraction), one outside the image, or behind something far off,
+    scores at most ``ll_miss`` (outside the image: not judged either)."""
     return _ll_kernel(depth, K.fx, K.fy, K.cx, K.cy, np.ascontiguousarray(R, dtype=np.float64),
                       np.ascontiguousarray(p, dtype=np.float64), np.ascontiguousarray(pts, dtype=np.float64),
                       sigma, occlusion_margin, ll_miss, ll_hidden)
@@ -211,7 +212,7 @@ def _ll_kernel(depth, fx, fy, cx, cy, R, p, pts, s, margin, ll_miss, ll_hidden):
     ll = np.zeros(n)
     match = np.zeros(n)
     for k in range(n):
-        inside = 0
+        judged = 0
         good = 0
         total = 0.0
         for i in range(m):
@@ -226,14 +227,14 @@ def _ll_kernel(depth, fx, fy, cx, cy, R, p, pts, s, margin, ll_miss, ll_hidden):
             if u < 0 or u >= w or v < 0 or v >= h:
                 total += ll_miss
                 continue
-            inside += 1
             r = depth[v, u] - z
             if not np.isfinite(r) or r < -margin:
                 total += ll_hidden
                 continue
+            judged += 1
             total += max(-0.5 * (r / s) ** 2, ll_miss)
             if abs(r) < 2 * s:
                 good += 1
         ll[k] = total
-        match[k] = good / max(inside, 1)
+        match[k] = good / max(judged, 1)
     return ll, match

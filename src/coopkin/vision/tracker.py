@@ -380,11 +380,17 @@ class ParticleTracker:
             self._last_seen = (T[:3, 3].copy(), frame.t)
             loc = self._relocalize(frame)
             if loc.status == "ok" and self._distinct(loc.T_camera_object, T):
-                self.initialize(loc.T_camera_object, frame.t, getattr(loc, "plane", None))
-                self.score = loc.score
-                return TrackResult("relocalized", self.estimate.copy(), best_match, time.perf_counter() - t0,
-                                   self.score)
-            if loc.status == "ok":
+                # A pose out of reach since the last frame replaces one the model still matches
+                # only in the distance: it is a look-alike, not a correction (e.g. the object is
+                # going behind an occluder and its check scores drop).
+                near = np.linalg.norm(loc.T_camera_object[:3, 3] - T[:3, 3]) <= self._reach(0.0)
+                if near or best_match < pr.keep_match:
+                    self.initialize(loc.T_camera_object, frame.t, getattr(loc, "plane", None))
+                    self.score = loc.score
+                    return TrackResult("relocalized", self.estimate.copy(), best_match,
+                                       time.perf_counter() - t0, self.score)
+                self._wrong = 0
+            elif loc.status == "ok":
                 self._wrong = 0
                 self._reject_below = min(pr.verify_score, self.score - pr.confirm_margin)
             elif best_match >= pr.keep_match:
@@ -447,10 +453,9 @@ class ParticleTracker:
     def _relocalize(self, frame: DepthFrame):
         """Global localization, first inside a window around where the object was last seen (it can
         have moved at most ``max_speed`` since), then, if that fails, in the whole frame."""
-        pr = self.params
         if self._last_seen is not None and self._last_seen[1] is not None:
             c, t_seen = self._last_seen
-            radius = self.model.radius + 0.03 + pr.max_speed * max(frame.t - t_seen, 0.0)
+            radius = self._reach(frame.t - t_seen)
             if isinstance(self.localizer, VerifiedLocalizer):
                 rays = frame.intrinsics.ray_directions() * frame.depth[..., None]
                 mask = np.linalg.norm(rays - c, axis=-1) < radius + 0.1
@@ -464,6 +469,11 @@ class ParticleTracker:
         if isinstance(self.localizer, VerifiedLocalizer):
             return self.localizer.localize(frame, use_pose=self.use_camera_pose)
         return self.localizer.localize(frame)
+
+    def _reach(self, dt: float) -> float:
+        """How far [m] the object's origin can be from where it was seen ``dt`` [s] ago (its
+        radius, a margin and ``max_speed``): the window of a re-localization near it."""
+        return self.model.radius + 0.03 + self.params.max_speed * max(dt, 0.0)
 
     def _up(self, frame: DepthFrame) -> np.ndarray | None:
         """The world's vertical in the camera frame, when the camera pose is trusted."""
