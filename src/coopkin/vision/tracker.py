@@ -5,15 +5,16 @@ averaged with quaternion eigen-averaging. The likelihood compares the predicted 
 object's visible surface points with the measured depth at their pixels: a point whose pixel shows
 something in front of it (a pad, an arm) is occluded and neither helps nor hurts; one whose pixel
 shows something behind it counts against the particle. Robust point-to-plane ICP on the pixels
-around the predicted mean (then a search along the direction the visible faces leave free) is a
-measurement of the filter: a Gaussian factor on every particle's weight and the proposal of a few
-of them (one exactly at it). The particles carry the estimate (their weighted mean); the motion
-model carries a velocity and an angular rate, and with a small motion noise the prior smooths the
-measurement over frames (on the recorded frames of the two-arm carry: 1.5 against 2.1 mm median
-for the proposal-dominated filter before, ``benchmarks/bench_carry_tracking.py``). With one
-particle the filter is the ICP tracker (the ablation). A low fraction of matching points, or a
-pose the verification of the whole depth image rejects and a global localization does not
-confirm, declares the object lost, and the tracker then re-localizes globally."""
+around the predicted mean (then, along a translation the fit leaves weak, the outline of the
+object's image: :mod:`coopkin.vision.outline`) is a measurement of the filter: a Gaussian factor
+on every particle's weight and the proposal of a few of them (one exactly at it). The particles
+carry the estimate (their weighted mean); the motion model carries a velocity and an angular
+rate, and with a small motion noise the prior smooths the measurement over frames (on the
+recorded frames of the two-arm carry: 1.5 against 2.1 mm median for the proposal-dominated filter
+before, ``benchmarks/bench_carry_tracking.py``). With one particle the filter is the ICP tracker
+(the ablation). A low fraction of matching points, or a pose the verification of the whole depth
+image rejects and a global localization does not confirm, declares the object lost, and the
+tracker then re-localizes globally."""
 
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ from .cloud import frame_cloud, to_o3d
 from .hypotheses import support_plane
 from .localize import Localizer
 from .model import ObjectModel, rotation_error_deg
+from .outline import outline_offset
 from .se3 import mean_rotation, so3_exp, so3_log
 from .track_kernels import ClosestPointGrid, depth_log_likelihood, icp_grid, roi_points
 from .verified import VerifiedLocalizer
@@ -65,7 +67,10 @@ class TrackerParams:
     localization is asked again after the next ``verify_frames`` failing checks). The ICP is robust
     (a pass within ``refine_coarse``, then within ``refine_distance`` [m]),
     on at most ``refine_points`` measured points, none of them within ``plane_margin`` +
-    ``plane_margin_per_m2`` z^2 [m] of the support plane (z: the point's depth [m]). A score in between and
+    ``plane_margin_per_m2`` z^2 [m] of the support plane (z: the point's depth [m]). With ``outline``,
+    a translation whose ICP information is below ``weak_ratio`` of the strongest is set by the
+    outline of the object's image (``outline_rays`` pixels; an offset beyond ``search_range`` [m] is
+    not trusted), which adds ``outline_sigma`` [m] of information along it. A score in between and
     ``confident_score`` runs a global localization every ``recheck_every`` checks: a distinct pose
     found "ok" with a higher score replaces the estimate (a look-alike that fits almost as well)."""
 
@@ -83,10 +88,11 @@ class TrackerParams:
     icp_points: float = 30.0
     icp_noise_floor: float = 0.001
     icp_gate: float = 4.0
-    silhouette: bool = True
+    outline: bool = True
     weak_ratio: float = 0.15
     search_range: float = 0.008
-    search_steps: int = 12
+    outline_rays: int = 3000
+    outline_sigma: float = 0.001
     refine: bool = True
     refine_iterations: int = 8
     refine_distance: float = 0.012
@@ -215,15 +221,18 @@ class ParticleTracker:
             keep = self.rng.choice(keep, self.params.model_points, replace=False)
         return self.model.points[keep]
 
+    def _depth_widths(self, z: float) -> tuple[float, float]:
+        """The likelihood's depth width and occlusion margin [m] at depth z [m]: depth noise grows
+        with depth squared (structured light, stereo), and the widths with it."""
+        pr = self.params
+        scale = max(1.0, pr.sigma_depth_per_m2 * z * z / pr.sigma_depth)
+        return scale * pr.sigma_depth, scale * pr.occlusion_margin
+
     def _log_likelihood(self, frame: DepthFrame, pts_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per-particle log-likelihood (tempered) and match fraction."""
-        pr = self.params
-        # Depth noise grows with depth squared (structured light, stereo): widths scale with it.
-        z = float(np.mean(self.p[:, 2]))
-        scale = max(1.0, pr.sigma_depth_per_m2 * z * z / pr.sigma_depth)
-        ll, match = depth_log_likelihood(frame.depth, frame.intrinsics, self.R, self.p, pts_obj,
-                                         scale * pr.sigma_depth, scale * pr.occlusion_margin, LL_MISS,
-                                         LL_HIDDEN)
+        sigma, margin = self._depth_widths(float(np.mean(self.p[:, 2])))
+        ll, match = depth_log_likelihood(frame.depth, frame.intrinsics, self.R, self.p, pts_obj, sigma,
+                                         margin, LL_MISS, LL_HIDDEN)
         return ll / (max(pts_obj.shape[0], 1) / TEMPERATURE_POINTS), match
 
     def _refine(self, frame: DepthFrame, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -282,38 +291,27 @@ class ParticleTracker:
         m2 = np.einsum("ki,ij,kj->k", delta, info, delta)
         return np.logaddexp(-0.5 * m2, -0.5 * pr.icp_gate**2)
 
-    def _silhouette_search(self, frame: DepthFrame, T: np.ndarray, pts: np.ndarray) -> np.ndarray:
-        """Along the translation the visible surfaces do not constrain (e.g. sliding along a face
-        seen head-on), pick the offset that best explains the depth image, silhouette included
-        (``pts``: the model points visible near T)."""
+    def _outline_fix(self, frame: DepthFrame, T: np.ndarray,
+                     info: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Along the translation whose information is below ``weak_ratio`` of the strongest, the
+        pose is moved to where the measured outline is (:func:`outline_offset`, at most
+        ``search_range`` [m]) and the measurement gains ``outline_sigma`` [m] of information along
+        it (``info``: rotation vector, translation, object frame)."""
         pr = self.params
-        R, p = T[:3, :3], T[:3, 3]
-        if pts.shape[0] < 20:
-            return T
-        cam_obj = -R.T @ p
-        view = cam_obj - self.model.points
-        facing = np.einsum("ij,ij->i", self.model.normals, view) > 0
-        N = self.model.normals[facing] @ R.T
-        w, V = np.linalg.eigh(N.T @ N)
-        if w[0] > pr.weak_ratio * w[-1]:
-            return T
+        w, V = np.linalg.eigh(info[3:, 3:])
+        if w[0] >= pr.weak_ratio * w[-1]:
+            return T, info
         u = V[:, 0]
-        offsets = np.linspace(-pr.search_range, pr.search_range, 2 * pr.search_steps + 1)
-        saved = (self.R, self.p)
-        self.R = np.repeat(R[None], offsets.size, axis=0)
-        self.p = p + offsets[:, None] * u
-        ll, _ = self._log_likelihood(frame, pts)
-        self.R, self.p = saved
-        k = int(np.argmax(ll))
-        d = offsets[k]
-        if 0 < k < offsets.size - 1:
-            a, b, c = ll[k - 1], ll[k], ll[k + 1]
-            den = a - 2 * b + c
-            if den < 0:
-                d += 0.5 * (a - c) / den * (offsets[1] - offsets[0])
+        sigma, margin = self._depth_widths(T[2, 3])
+        fix = outline_offset(self.renderer, self._grid, self.model.normals, self.model.points, frame.depth,
+                             frame.intrinsics, T, u, 2.5 * sigma, margin, pr.outline_rays, self.plane,
+                             pr.plane_margin, pr.plane_margin_per_m2)
+        if fix is None or abs(fix.offset) > pr.search_range:
+            return T, info
         out = T.copy()
-        out[:3, 3] = p + d * u
-        return out
+        out[:3, 3] += fix.offset * (T[:3, :3] @ u)
+        info = info + np.pad(np.outer(u, u), ((3, 0), (3, 0))) / pr.outline_sigma**2
+        return out, info
 
     def update(self, frame: DepthFrame) -> TrackResult:
         """Process one frame: predict, weight, estimate, refine; re-localize when lost."""
@@ -337,14 +335,15 @@ class ParticleTracker:
         ll_icp = np.zeros(n)
         pts = self._visible_points(self.estimate)
         if pr.refine:
-            # ICP (and the silhouette search) from the predicted estimate is a measurement of the
-            # filter: it weights the particles and proposes some of them; it does not replace them.
+            # ICP (and the outline along a weak translation) from the predicted estimate is a
+            # measurement of the filter: it weights the particles and proposes some of them; it
+            # does not replace them.
             T_prior = np.eye(4)
             T_prior[:3, :3] = rotvec_to_matrix(self.rate * dt) @ self.estimate[:3, :3]
             T_prior[:3, 3] = self.estimate[:3, 3] + self.velocity * dt
             T_meas, info = self._refine(frame, T_prior)
-            if pr.silhouette:
-                T_meas = self._silhouette_search(frame, T_meas, pts)
+            if pr.outline:
+                T_meas, info = self._outline_fix(frame, T_meas, info)
             ll_icp = self._icp_measurement(T_meas, info)
         ll, match = self._log_likelihood(frame, pts)
         ll = ll + ll_icp
