@@ -3,9 +3,10 @@ whose end faces the camera sees at a grazing angle, or not at all: every visible
 its length, so sliding along it costs the fit nothing). On one pixel grid over the object's image
 region, the model rendered at the pose covers some pixels and the measured surface near the model
 covers others; slid by an offset along the weak direction, the measured set is the rendered one
-moved by that offset, so the offset is the difference of the two sets' mean positions along it.
-Pixels an occluder hides, pixels without a return and the support plane's strip are left out of
-both sets alike."""
+moved by that offset, so the sum of the measured positions along it exceeds the rendered ones' by
+the offset times the number of rendered pixels. Pixels an occluder hides and pixels without a
+return are left out of both sums alike (a hole inside the outline cancels; the count keeps them),
+the support plane's strip out of both sums and the count."""
 
 from __future__ import annotations
 
@@ -19,8 +20,9 @@ from .verify import ModelRenderer
 
 
 class OutlineOffset(NamedTuple):
-    """The offset [m] of the measured outline from the model's along the weak direction, and the
-    pixels of each set it was computed from."""
+    """The offset [m] of the measured outline from the model's along the weak direction, the
+    measured pixels and the rendered ones it was computed from (those hidden or without a return
+    included)."""
 
     offset: float
     measured: int
@@ -48,18 +50,22 @@ def outline_offset(renderer: ModelRenderer, grid: ClosestPointGrid, normals: np.
     ray = np.stack([(uu - K.cx) / K.fx, (vv - K.cy) / K.fy, np.ones(uu.shape)], axis=-1)
     seen = np.isfinite(measured)
     on_model = np.isfinite(rendered) & seen & ~(measured < rendered - occlusion_margin)
-    P_model = ray[on_model] * rendered[on_model, None]
+    hit = np.isfinite(rendered)
+    P_model = ray[hit] * rendered[hit, None]
+    used = on_model[hit]
     P_seen = ray[seen] * measured[seen, None]
     if plane is not None:
-        P_model = P_model[_off_plane(P_model, plane, plane_margin, plane_margin_per_m2)]
+        up = _off_plane(P_model, plane, plane_margin, plane_margin_per_m2)
+        P_model, used = P_model[up], used[up]
         P_seen = P_seen[_off_plane(P_seen, plane, plane_margin, plane_margin_per_m2)]
     R, p = T_camera_object[:3, :3], T_camera_object[:3, 3]
-    q_model = (P_model - p) @ R
+    q_model = (P_model[used] - p) @ R
     q_seen = (P_seen - p) @ R
     q_seen = q_seen[_near_surface(q_seen, grid, points, normals, tolerance)]
     if q_model.shape[0] < 20 or q_seen.shape[0] < 20:
         return None
-    return OutlineOffset(float(np.mean(q_seen @ u) - np.mean(q_model @ u)), q_seen.shape[0], q_model.shape[0])
+    offset = (np.sum(q_seen @ u) - np.sum(q_model @ u)) / P_model.shape[0]
+    return OutlineOffset(float(offset), q_seen.shape[0], P_model.shape[0])
 
 
 def _off_plane(P: np.ndarray, plane: np.ndarray, margin: float, per_m2: float) -> np.ndarray:
