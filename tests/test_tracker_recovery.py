@@ -6,7 +6,7 @@ import pytest
 
 from coopkin.spatial import make_transform, rot_z
 from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, camera, judge, sample_scene
-from coopkin.vision.tracker import ParticleTracker
+from coopkin.vision.tracker import LocalFix, ParticleTracker, TrackerParams
 from coopkin.vision.verified import VerifiedLocalizer
 
 
@@ -57,3 +57,38 @@ def test_a_wrong_last_pose_is_not_reacquired(setup):
     res = trk.update(cam.capture(1 / 30))
     assert loc.calls >= 1  # the refined flip did not verify: the global localizer was asked
     assert res.T_camera_object is None or _right(scene, model, res.T_camera_object)
+
+
+class AnsweringLocalizer(VerifiedLocalizer):
+    """A localizer that finds the pose it is given ("ok"), wherever the object is."""
+
+    def __init__(self, model, T_camera_object):
+        super().__init__(model)
+        self.answer = LocalFix("ok", T_camera_object, 0.99, None)
+        self.calls = 0
+
+    def localize_depth(self, *args, **kwargs):
+        self.calls += 1
+        return self.answer
+
+    def localize(self, *args, **kwargs):
+        return self.localize_depth()
+
+
+@pytest.mark.parametrize("offset_m, replaced", [(0.4, False), (0.03, True)])
+def test_a_rejected_pose_is_replaced_only_by_a_pose_within_reach(setup, offset_m, replaced):
+    """Every check rejects the (right) estimate, so a global localization is asked; a pose 0.4 m
+    away (a look-alike: the object cannot get there in a frame) does not replace an estimate the
+    model still matches, one 3 cm away does."""
+    scene, model, cam = setup
+    T = scene.T_camera_object
+    far = T @ make_transform(p=[offset_m, 0.0, 0.0])
+    loc = AnsweringLocalizer(model, far)
+    trk = ParticleTracker(model, loc, TrackerParams(verify_score=1.01))
+    trk.initialize(T, 0.0)
+    results = [trk.update(cam.capture(k / 30)) for k in range(1, 6)]
+    assert loc.calls >= 1
+    jumped = any(r.status == "relocalized" and np.allclose(r.T_camera_object, far) for r in results)
+    assert jumped == replaced
+    if not replaced:
+        assert all(_right(scene, model, r.T_camera_object) for r in results)
