@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from .camera import Intrinsics
 from .track_kernels import ClosestPointGrid
@@ -43,47 +44,67 @@ def outline_offset(renderer: ModelRenderer, grid: ClosestPointGrid, normals: np.
     roi = renderer.roi(T_camera_object, K, rays)
     if roi is None:
         return None
-    rows, cols, _ = roi
+    rows, cols, stride = roi
     rendered = renderer.render(T_camera_object, K, rows, cols)
-    measured = depth[rows, cols].astype(float)
-    vv, uu = np.meshgrid(np.arange(K.height)[rows], np.arange(K.width)[cols], indexing="ij")
-    ray = np.stack([(uu - K.cx) / K.fx, (vv - K.cy) / K.fy, np.ones(uu.shape)], axis=-1)
-    seen = np.isfinite(measured)
-    on_model = np.isfinite(rendered) & seen & ~(measured < rendered - occlusion_margin)
-    hit = np.isfinite(rendered)
-    P_model = ray[hit] * rendered[hit, None]
-    used = on_model[hit]
-    P_seen = ray[seen] * measured[seen, None]
-    if plane is not None:
-        up = _off_plane(P_model, plane, plane_margin, plane_margin_per_m2)
-        P_model, used = P_model[up], used[up]
-        P_seen = P_seen[_off_plane(P_seen, plane, plane_margin, plane_margin_per_m2)]
+    measured = np.ascontiguousarray(depth[rows, cols], dtype=np.float64)
     R, p = T_camera_object[:3, :3], T_camera_object[:3, 3]
-    q_model = (P_model[used] - p) @ R
-    q_seen = (P_seen - p) @ R
-    q_seen = q_seen[_near_surface(q_seen, grid, points, normals, tolerance)]
-    if q_model.shape[0] < 20 or q_seen.shape[0] < 20:
+    known = plane is not None
+    seen, n_seen, model, n_model, n_all = _sums(
+        measured, np.ascontiguousarray(rendered), rows.start, cols.start, stride, K.fx, K.fy, K.cx, K.cy,
+        np.ascontiguousarray(R), np.ascontiguousarray(p), np.ascontiguousarray(u, dtype=np.float64), known,
+        np.asarray(plane if known else np.zeros(4), dtype=np.float64), plane_margin, plane_margin_per_m2,
+        grid.index, grid.origin, grid.cell, points, normals, tolerance, occlusion_margin)
+    if n_model < 20 or n_seen < 20:
         return None
-    offset = (np.sum(q_seen @ u) - np.sum(q_model @ u)) / P_model.shape[0]
-    return OutlineOffset(float(offset), q_seen.shape[0], P_model.shape[0])
+    return OutlineOffset(float((seen - model) / n_all), n_seen, n_all)
 
 
-def _off_plane(P: np.ndarray, plane: np.ndarray, margin: float, per_m2: float) -> np.ndarray:
-    """Points (camera frame) farther above the support plane than its noise margin."""
-    return P @ plane[:3] + plane[3] > margin + per_m2 * P[:, 2] ** 2
-
-
-def _near_surface(q: np.ndarray, grid: ClosestPointGrid, points: np.ndarray, normals: np.ndarray,
-                  tolerance: float) -> np.ndarray:
-    """Object-frame points within ``tolerance`` [m] of the plane of their nearest model point."""
-    cell = np.floor((q - grid.origin) / grid.cell).astype(np.int64)
-    shape = np.array(grid.index.shape)
-    inside = np.all((cell >= 0) & (cell < shape), axis=1)
-    j = np.full(q.shape[0], -1)
-    j[inside] = grid.index[cell[inside, 0], cell[inside, 1], cell[inside, 2]]
-    near = j >= 0
-    k = j[near]
-    dist = np.abs(np.einsum("ij,ij->i", q[near] - points[k], normals[k]))
-    out = np.zeros(q.shape[0], bool)
-    out[np.nonzero(near)[0][dist < tolerance]] = True
-    return out
+@njit(cache=True)
+def _sums(measured, rendered, r0, c0, stride, fx, fy, cx, cy, R, p, u, known, plane, pm, pm2, index, lo,
+          cell, points, normals, tol, occ):  # pragma: no cover - compiled
+    """Over the pixel grid: the sum of u . q (q: object frame) of the measured points near the
+    model's surface and their count, the same of the rendered points not hidden and seen, and the
+    count of all rendered points; points within the plane margin left out (when ``known``)."""
+    seen = 0.0
+    model = 0.0
+    n_seen = 0
+    n_model = 0
+    n_all = 0
+    nx, ny, nz = index.shape
+    q = np.empty(3)
+    for i in range(measured.shape[0]):
+        for j in range(measured.shape[1]):
+            rx = (c0 + j * stride - cx) / fx
+            ry = (r0 + i * stride - cy) / fy
+            zm = measured[i, j]
+            zr = rendered[i, j]
+            for which in range(2):
+                z = zr if which == 0 else zm
+                if not np.isfinite(z):
+                    continue
+                x, y = rx * z, ry * z
+                if known and x * plane[0] + y * plane[1] + z * plane[2] + plane[3] <= pm + pm2 * z * z:
+                    continue
+                for r in range(3):
+                    q[r] = R[0, r] * (x - p[0]) + R[1, r] * (y - p[1]) + R[2, r] * (z - p[2])
+                s = q[0] * u[0] + q[1] * u[1] + q[2] * u[2]
+                if which == 0:
+                    n_all += 1
+                    if np.isfinite(zm) and not zm < zr - occ:
+                        model += s
+                        n_model += 1
+                    continue
+                ix = int(np.floor((q[0] - lo[0]) / cell))
+                iy = int(np.floor((q[1] - lo[1]) / cell))
+                iz = int(np.floor((q[2] - lo[2]) / cell))
+                if ix < 0 or iy < 0 or iz < 0 or ix >= nx or iy >= ny or iz >= nz:
+                    continue
+                k = index[ix, iy, iz]
+                if k < 0:
+                    continue
+                d = (normals[k, 0] * (q[0] - points[k, 0]) + normals[k, 1] * (q[1] - points[k, 1])
+                     + normals[k, 2] * (q[2] - points[k, 2]))
+                if abs(d) < tol:
+                    seen += s
+                    n_seen += 1
+    return seen, n_seen, model, n_model, n_all
