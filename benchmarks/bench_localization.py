@@ -248,9 +248,12 @@ def main() -> None:
     t0 = time.perf_counter()
     for i in range(a.trials):
         recs.append(trial(seed0 + i, a.legacy, not a.no_pose))
+        out = {"seed0": seed0, "legacy": a.legacy, "camera_pose": not a.no_pose, **summary(recs),
+               "records": recs}
+        if (i + 1) % 5 == 0:  # the trials so far, should the run be stopped (--rescore takes them)
+            a.out.write_text(json.dumps(out, indent=1))
         if (i + 1) % 20 == 0:
             print(f"{i + 1}/{a.trials} trials, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-    out = {"seed0": seed0, "legacy": a.legacy, "camera_pose": not a.no_pose, **summary(recs), "records": recs}
     if a.calibrate and not a.legacy:
         out["calibration"] = calibrate(recs)
     a.out.write_text(json.dumps(out, indent=1))
