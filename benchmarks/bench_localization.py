@@ -231,6 +231,8 @@ def main() -> None:
     ap.add_argument("--table", action="store_true", help="with --rescore: a markdown table per variation")
     ap.add_argument("--timing", action="store_true", help="time localize alone on frames rendered first")
     a = ap.parse_args()
+    if a.trials < 1:
+        ap.error("--trials must be at least 1")
     if (a.thresholds or a.table) and not a.rescore:
         ap.error("--thresholds and --table apply to --rescore only")
     if a.rescore:
