@@ -238,8 +238,11 @@ def main() -> None:
     if a.rescore:
         rescore(a)
         return
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {a.cpu if a.cpu is not None else min(os.sched_getaffinity(0))})
+    if hasattr(os, "sched_setaffinity"):  # every thread (the libraries' pools exist already)
+        cpu = {a.cpu if a.cpu is not None else min(os.sched_getaffinity(0))}
+        tasks = Path("/proc/self/task")
+        for tid in [int(t.name) for t in tasks.iterdir()] if tasks.is_dir() else [0]:
+            os.sched_setaffinity(tid, cpu)
     seed0 = a.seed0 if a.seed0 is not None else (CALIBRATION_SEED0 if a.calibrate else 0)
     if a.timing:
         if a.legacy or a.calibrate:
