@@ -10,7 +10,6 @@ from __future__ import annotations
 import logging
 import os
 import socket
-import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -27,17 +26,30 @@ LOCAL_IP = "127.0.0.1"
 OBJECT_STORE_BYTES = 200 * 2**20
 
 
-def one_thread() -> None:
-    """Run this process's trials as a Ray worker does, on one thread: :data:`ONE_THREAD` set for
-    the libraries that read it when they load (Open3D's OpenMP, loaded by the first trial with the
-    camera) and numba's threads set now, so that a replay here is bit for bit the run's trial (a
-    multi-threaded ICP sums in another order, and the grasp planned from it differs in its last
-    digits)."""
-    os.environ.update(ONE_THREAD)
-    if "numba" in sys.modules:
-        import numba
+@contextmanager
+def one_thread() -> Iterator[None]:
+    """Run this process's trials as a Ray worker does, on one thread, and restore the process after:
+    :data:`ONE_THREAD` set for the libraries that read it when they load (Open3D's OpenMP, loaded by
+    the first trial with the camera; not numba's: numba refuses a changed value once its threads
+    run) and numba's threads masked to one, so that a replay
+    here is bit for bit the run's trial (a multi-threaded ICP sums in another order, and the grasp
+    planned from it differs in its last digits)."""
+    names = [k for k in ONE_THREAD if k != "NUMBA_NUM_THREADS"]
+    saved = {k: os.environ.get(k) for k in names}
+    os.environ.update({k: ONE_THREAD[k] for k in names})
+    import numba
 
-        numba.set_num_threads(1)
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(threads)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _ray():

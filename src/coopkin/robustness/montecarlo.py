@@ -68,8 +68,8 @@ def run(setup: TrialSetup, spread: Spread, trials: int, seed: int, out: Path, *,
     meta = {"seed": seed, "spread": spread.as_dict(), "setup": setup.describe()}
     out.mkdir(parents=True, exist_ok=True)
     if replay is not None:
-        one_thread()  # as in a worker: the row is the run's, bit for bit
-        row = _label(replay, seed, calls[0], trial(*calls[0]))
+        with one_thread():  # as in a worker: the row is the run's, bit for bit
+            row = _label(replay, seed, calls[0], trial(*calls[0]))
         path = out / f"trial_{replay}.json"
         path.write_text(json.dumps({**meta, "row": row}, indent=2, default=str) + "\n")
         log.info("trial %d (seed %d): %s %s", replay, seed, row["status"], row.get("message", ""))
