@@ -71,6 +71,7 @@ class DepthRenderer:
     def _draw(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray, geomgroup: np.ndarray | None) -> None:
         self._gl.make_current()
         self._opt.geomgroup[:] = 1 if geomgroup is None else np.asarray(geomgroup, dtype=np.uint8)
+        self._opt.sitegroup[:] = 0  # sites are markers, not surfaces: rays pass through them
         scn, K, n = self._scene, self.K, self.near
         mujoco.mjv_updateScene(self.model, mj_data, self._opt, None, self._cam,
                                mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC, scn)
@@ -151,32 +152,48 @@ def incidence_angles(depth: np.ndarray, K: Intrinsics) -> np.ndarray:
     return _incidence(np.ascontiguousarray(depth, dtype=np.float32), K.fx, K.fy, K.cx, K.cy)
 
 
+#: arccos on [0, 1] as sqrt(1 - x) times this polynomial in x (Abramowitz & Stegun 4.4.46,
+#: |error| <= 2e-8 rad), a third of the cost of the library's arccos in the kernel below.
+_ACOS = (1.5707963050, -0.2145988016, 0.0889789874, -0.0501743046, 0.0308918810, -0.0170881256,
+         0.0066700901, -0.0012624911)
+
+
+@njit(cache=True, inline="always")
+def _acos01(x):  # pragma: no cover - compiled
+    a0, a1, a2, a3, a4, a5, a6, a7 = _ACOS
+    return np.sqrt(1.0 - x) * (a0 + x * (a1 + x * (a2 + x * (a3 + x * (a4 + x * (a5 + x * (a6 + x * a7)))))))
+
+
+@njit(cache=True, inline="always")
+def _nearer_step(z, before, after):  # pragma: no cover - compiled
+    """(side, step): the neighbour (-1 before, +1 after, 0 none) whose depth differs less from z,
+    and that difference (NaN depths never win)."""
+    db, da = before - z, after - z
+    if abs(da) < abs(db) or db != db:
+        return (1.0, da) if da == da else (0.0, 0.0)
+    return -1.0, db
+
+
 @njit(cache=True, parallel=True)
 def _incidence(depth, fx, fy, cx, cy):  # pragma: no cover - compiled
     h, w = depth.shape
-    out = np.full((h, w), np.nan, np.float32)
+    out = np.empty((h, w), np.float32)
     for i in prange(h):
         y = (i - cy) / fy
         for j in range(w):
             z = np.float64(depth[i, j])
-            if not np.isfinite(z):
+            if z != z:
+                out[i, j] = np.nan
                 continue
             x = (j - cx) / fx
-            ux = uy = uz = 0.0  # to the row neighbour
-            best = np.inf
-            for jj in (j - 1, j + 1):
-                if 0 <= jj < w and np.isfinite(depth[i, jj]) and abs(depth[i, jj] - z) < best:
-                    zz = np.float64(depth[i, jj])
-                    best = abs(zz - z)
-                    ux, uy, uz = (jj - cx) / fx * zz - x * z, y * (zz - z), zz - z
-            vx = vy = vz = 0.0  # to the column neighbour
-            best = np.inf
-            for ii in (i - 1, i + 1):
-                if 0 <= ii < h and np.isfinite(depth[ii, j]) and abs(depth[ii, j] - z) < best:
-                    zz = np.float64(depth[ii, j])
-                    best = abs(zz - z)
-                    vx, vy, vz = x * (zz - z), (ii - cy) / fy * zz - y * z, zz - z
+            su, du = _nearer_step(z, depth[i, j - 1] if j > 0 else np.nan,
+                                  depth[i, j + 1] if j + 1 < w else np.nan)
+            sv, dv = _nearer_step(z, depth[i - 1, j] if i > 0 else np.nan,
+                                  depth[i + 1, j] if i + 1 < h else np.nan)
+            # the back-projected differences to the row and the column neighbours
+            ux, uy, uz = su / fx * (z + du) + x * du, y * du, du
+            vx, vy, vz = x * dv, sv / fy * (z + dv) + y * dv, dv
             nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
             norm = np.sqrt((nx * nx + ny * ny + nz * nz) * (x * x + y * y + 1.0))
-            out[i, j] = np.arccos(min(abs(nx * x + ny * y + nz) / norm, 1.0)) if norm > 0 else 0.0
+            out[i, j] = _acos01(min(abs(nx * x + ny * y + nz) / norm, 1.0)) if norm > 0 else 0.0
     return out
