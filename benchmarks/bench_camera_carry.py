@@ -9,7 +9,9 @@ servos and ``mj_step``) and control (the rest of the loop: sensing, the cooperat
 Wall and CPU time are both given (CPU: this process's own, every thread; llvmpipe renders on
 ``LP_NUM_THREADS`` threads, by default one per core). Perception before the carry (hand-eye,
 global localization) is not part of the loop and not timed here; a 1 cm lift with the camera runs
-first, untimed, so that numba's kernels are compiled (and cached) before the timed carry.
+first, untimed, so that numba's kernels are compiled (and cached) before the timed carry. With
+``--window`` the camera simulates only the window around the tracked object on most frames
+(``CameraLoop.window``: the whole image every 10th frame and whenever the tracker has no pose).
 
 One core, one rendering thread, and the default (run both; the README reports both):
     LP_NUM_THREADS=1 PYTHONPATH=src taskset -c 0 .venv/bin/python benchmarks/bench_camera_carry.py
@@ -112,6 +114,8 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="a 3 cm lift instead of the document's path")
     ap.add_argument("--seed", type=int, default=1, help="placement, hand-eye and camera noise seed "
                     "(default 1: the document cell's default seed 0 is refused before motion today)")
+    ap.add_argument("--window", action="store_true", help="simulate only the window around the tracked "
+                    "object on most frames (CameraLoop.window)")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
     args = ap.parse_args()
     cell = document_cell()
@@ -124,13 +128,14 @@ def main() -> int:
         return 1
     with tempfile.TemporaryDirectory() as tmp:  # compiles numba's kernels (cached on disk) untimed
         dual_arm.carry(with_document_run(seen.plan, 0.0, 0.01, 0.0), Path(tmp), truth=seen.truth,
-                       camera=camera_loop.CameraLoop(seen, args.seed), figures=False, mcap=False,
+                       camera=camera_loop.CameraLoop(seen, args.seed, window=args.window), figures=False,
+                       mcap=False,
                        label="warm-up")
     ref = reference(seen)
     split = Split()
     for owner, name, label in PARTS:
         split.wrap(owner, name, label)
-    loop = camera_loop.CameraLoop(seen, args.seed)
+    loop = camera_loop.CameraLoop(seen, args.seed, window=args.window)
     load0 = os.getloadavg()[0]
     attach = loop.attach
 
@@ -149,8 +154,9 @@ def main() -> int:
     labels = list(dict.fromkeys(label for *_, label in PARTS))
     split.wall["control"] = wall - sum(split.wall.get(k, 0.0) for k in labels)
     split.cpu["control"] = cpu - sum(split.cpu.get(k, 0.0) for k in labels)  # includes metrics
-    tracking = m["tracking"]
-    res = {"seed": args.seed, "quick": args.quick, "frames": frames, "simulated_s": simulated,
+    tracking, sim = m["tracking"], loop.tap.camera
+    res = {"seed": args.seed, "quick": args.quick, "window": args.window, "frames": frames,
+           "simulated_s": simulated,
            "loop_wall_s": wall, "real_time_factor": simulated / wall, "cpu_s": cpu,
            "real_time_factor_cpu": simulated / cpu,
            "lp_num_threads": os.environ.get("LP_NUM_THREADS", "default"),
@@ -161,9 +167,11 @@ def main() -> int:
            "ms_per_frame_wall": {k: 1e3 * split.wall.get(k, 0.0) / frames for k in [*labels, "control"]},
            "tracking_position_error_mm_median": tracking["tracking_position_error_mm_median"],
            "tracking_position_error_mm_p95": tracking["tracking_position_error_mm_p95"],
+           "simulated_pixel_fraction": sim.pixels / (frames * sim.camera.K.width * sim.camera.K.height),
            "lost_frames": tracking["lost_frames"], "dropped": m["dropped"], "stopped": m.get("stopped"),
            "reference": ref}
-    print(f"camera carry (seed {args.seed}): {simulated:.1f} s simulated, {frames} frames at 30 Hz "
+    print(f"camera carry (seed {args.seed}{', window' if args.window else ''}): {simulated:.1f} s simulated, "
+          f"{frames} frames at 30 Hz "
           f"640x480 in {wall:.1f} s wall: {res['real_time_factor']:.2f}x real time "
           f"({res['real_time_factor_cpu']:.2f}x in CPU time; LP_NUM_THREADS {res['lp_num_threads']}, "
           f"CPUs {res['cpus']}, load average {load0:.1f} -> {res['load_average_end']:.1f})")
@@ -173,7 +181,8 @@ def main() -> int:
               f"CPU {c:7.2f} s")
     print(f"  budget for 2x real time: {1e3 / 30 / 2:.1f} ms per frame; tracking error median "
           f"{res['tracking_position_error_mm_median']:.2f} mm, p95 "
-          f"{res['tracking_position_error_mm_p95']:.2f} mm, lost frames {res['lost_frames']}")
+          f"{res['tracking_position_error_mm_p95']:.2f} mm, lost frames {res['lost_frames']}; pixels "
+          f"simulated {100 * res['simulated_pixel_fraction']:.1f} % of the frames' 640x480")
     print(f"  one true depth frame (+ incidence), same run, CPU: mj_multiRay "
           f"{ref['mj_multiRay_cpu_ms']:.1f} ms, renderer {ref['render_cpu_ms']:.1f} ms (box depths within "
           f"{ref['box_depth_max_difference_mm']:.4f} mm)")

@@ -15,7 +15,7 @@ from coopkin.kinematics import ur5_document
 from coopkin.sim.scene import SceneSpec, scene_xml
 from coopkin.spatial import make_transform, matrix_to_quaternion, rot_z
 from coopkin.vision.camera import Intrinsics, look_at
-from coopkin.vision.render import DepthRenderer, incidence_angles
+from coopkin.vision.render import DepthRenderer, Window, incidence_angles, window_around
 from coopkin.vision.self_filter import SelfFilter
 from coopkin.vision.sim_camera import SimDepthCamera
 
@@ -133,3 +133,41 @@ def test_a_missing_egl_is_a_clear_error_naming_the_packages():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert res.returncode != 0
     assert "RendererUnavailable" in res.stderr and "libegl1 libegl-mesa0 libgl1-mesa-dri" in res.stderr
+
+
+def test_a_window_is_rendered_as_the_same_part_of_the_whole_image(scene):
+    mj, d, T = scene
+    renderer = DepthRenderer(mj, K)
+    w = Window(101, 203, 157, 211)  # odd corners: not on the self-filter's stride
+    whole, part = renderer.depth(d, T), renderer.depth(d, T, window=w)
+    assert part.shape == (157, 211)
+    np.testing.assert_array_equal(np.isfinite(part), np.isfinite(whole[w.slices]))
+    assert np.nanmax(np.abs(part - whole[w.slices])) < 1e-5
+    theta = SimDepthCamera(mj, d, T, K).true_depth(w)[1]
+    # the angles come from neighbours' depth differences: float32 rounding of the depths shows
+    ref = incidence_angles(whole, K)[w.slices][1:-1, 1:-1]
+    np.testing.assert_allclose(theta[1:-1, 1:-1], ref, atol=1e-3)
+    frame = SimDepthCamera(mj, d, T, K, seed=3).capture(0.0, window=w)
+    outside = np.ones(whole.shape, bool)
+    outside[w.slices] = False
+    assert np.isnan(frame.depth[outside]).all() and np.isfinite(frame.depth[w.slices]).mean() > 0.5
+    q = np.array([[d.qpos[mj.joint(f"{a}_joint{j + 1}").qposadr[0]] for j in range(6)]
+                  for a in ("arm1", "arm2")])
+    sf = SelfFilter(mj, ["arm1", "arm2"], T, K)
+    a, b = sf.apply(whole, q), sf.apply(whole, q, w)
+    np.testing.assert_array_equal(np.isnan(a[w.slices]), np.isnan(b[w.slices]))
+    assert np.isnan(a[w.slices]).sum() > np.isnan(whole[w.slices]).sum()  # the window shows an arm
+    outside[100:258, 202:414] = False  # the window widened to the self-filter's 2 x 2 blocks
+    np.testing.assert_array_equal(b[outside], whole[outside])
+
+
+def test_windows_are_clipped_to_the_image_and_bad_ones_refused():
+    Kf = Intrinsics.from_fov()
+    assert window_around(Kf, np.array([0.0, 0.0, 1.5]), 0.2, 10) == Window(146, 227, 188, 186)
+    assert window_around(Kf, np.array([0.0, 0.0, 0.2]), 0.2) is None  # reaches behind the camera
+    assert window_around(Kf, np.array([5.0, 0.0, 1.0]), 0.1) is None  # outside the image
+    corner = window_around(Kf, np.array([-0.6, -0.5, 1.0]), 0.2)
+    assert corner.row == 0 and corner.col == 0
+    assert Window(101, 203, 157, 211).strided(2) == Window(50, 101, 79, 106)
+    with pytest.raises(ConfigError, match="not inside"):
+        Window(400, 0, 100, 10).intrinsics(Kf)

@@ -35,6 +35,7 @@ from ..vision.pipeline import (
     check_graspable,
     localize_object,
 )
+from ..vision.render import Window, window_around
 from ..vision.self_filter import SelfFilter
 from ..vision.sim_camera import SimDepthCamera
 from ..vision.tracker import ParticleTracker, TrackerParams
@@ -52,6 +53,11 @@ PLACEMENT_ERROR = 0.015
 PLACEMENT_YAW = np.radians(3.0)
 #: The arms' joints while the camera localizes the box (upright, out of its way) [rad].
 PARK = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
+#: With ``CameraLoop.window``: every this many frames (those whose cloud the log keeps, see
+#: ``FrameTap.cloud_every``) the whole image is simulated, and the window around the tracked
+#: object is widened by this many pixels (the noise's lateral shifts, the verification's margin).
+WHOLE_EVERY = 10
+WINDOW_MARGIN_PX = 12
 
 
 class Perception(NamedTuple):
@@ -193,7 +199,13 @@ def grasp_scores(p: Perception) -> dict:
 class CameraLoop:
     """The camera during one carry: frames rendered at the true mount but labelled with the
     estimated camera pose, the particle filter started from the grasp estimate, an optional
-    forced loss at ``t_loss`` [s] (recovery is scored)."""
+    forced loss at ``t_loss`` [s] (recovery is scored). With ``window``, while the tracker holds a
+    pose only the image window its next update reads is simulated (rendered, given noise, self-
+    filtered; the rest of the frame is NaN), from its estimate alone: the sphere of the model's
+    radius, the tracker's 2 cm search margin and one frame at its ``max_speed``, and
+    :data:`WINDOW_MARGIN_PX`; every :data:`WHOLE_EVERY`-th frame and whenever the tracker has no
+    pose, the whole image. A global localization the tracker runs while in doubt then searches
+    only the window."""
 
     perception: Perception
     seed: int = 0
@@ -201,6 +213,7 @@ class CameraLoop:
     tracker: TrackerParams | None = None
     track: bool = True
     tap: FrameTap | None = None
+    window: bool = False
 
     def attach(self, cw: CarryWorld) -> None:
         """Feed the tracker from ``cw``'s world once per camera tick during the carry."""
@@ -213,9 +226,18 @@ class CameraLoop:
         runner = cw.runner
         camera = SimDepthCamera(cw.world.mj_model, cw.world.mj_data, p.truth.T_world_camera, seed=self.seed)
         arms = SelfFilter(cw.world.mj_model, [a.name for a in p.plan.arms], T_cam, camera.K)
-        sim = _Relabelled(camera, T_cam, lambda depth: arms.apply(depth, runner.log.q[-1]))
         trk = ParticleTracker(p.model, VerifiedLocalizer(p.model), self.tracker)
         trk.initialize(np.linalg.inv(T_cam) @ p.estimate.T_world_object, 0.0)
+        reach = p.model.radius + 0.02 + trk.params.max_speed / camera.rate_hz
+
+        def window(k: int) -> Window | None:  # from the tracker's estimate only
+            T = trk.estimate
+            if T is None or k % WHOLE_EVERY == 0:
+                return None
+            return window_around(camera.K, T[:3, 3], reach, WINDOW_MARGIN_PX)
+
+        sim = _Relabelled(camera, T_cam, lambda depth, w: arms.apply(depth, runner.log.q[-1], w),
+                          window if self.window else None)
         d, box_id = cw.world.mj_data, cw.world.mj_model.body("box").id
 
         def truth() -> np.ndarray:  # scores only
@@ -254,12 +276,18 @@ class CameraLoop:
 
 class _Relabelled:
     """A simulated camera whose frames carry the estimated T_world_camera, not the true one, with
-    ``filter`` applied to each depth image."""
+    ``filter(depth, window)`` applied to each depth image; ``window(k)`` (optional) gives the part
+    of frame k to simulate (None: all of it); ``pixels`` counts the pixels simulated."""
 
-    def __init__(self, camera: SimDepthCamera, T_world_camera: np.ndarray, filter) -> None:
+    def __init__(self, camera: SimDepthCamera, T_world_camera: np.ndarray, filter, window=None) -> None:
         self.camera, self.T_world_camera, self.filter = camera, np.asarray(T_world_camera, float), filter
         self.rate_hz = camera.rate_hz
+        self.window, self.frames, self.pixels = window, 0, 0
 
     def capture(self, t: float) -> DepthFrame:
-        f = self.camera.capture(t)
-        return DepthFrame(f.t, self.filter(f.depth), f.intrinsics, self.T_world_camera.copy())
+        w = self.window(self.frames) if self.window is not None else None
+        self.frames += 1
+        K = self.camera.K
+        self.pixels += K.width * K.height if w is None else w.width * w.height
+        f = self.camera.capture(t, window=w)
+        return DepthFrame(f.t, self.filter(f.depth, w), f.intrinsics, self.T_world_camera.copy())

@@ -6,6 +6,8 @@ depth image's own surface normals."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import mujoco
 import numpy as np
 from numba import njit, prange
@@ -25,6 +27,50 @@ SLICES, STACKS = 16, 8
 
 class RendererUnavailable(CoopkinError):
     """No headless OpenGL (EGL) context could be made."""
+
+
+class Window(NamedTuple):
+    """A part of an image: ``height`` rows from ``row`` and ``width`` columns from ``col`` [px]."""
+
+    row: int
+    col: int
+    height: int
+    width: int
+
+    @property
+    def slices(self) -> tuple[slice, slice]:
+        """The window's rows and columns, to index an (H, W) image."""
+        return slice(self.row, self.row + self.height), slice(self.col, self.col + self.width)
+
+    def intrinsics(self, K: Intrinsics) -> Intrinsics:
+        """The pinhole camera that sees exactly this part of ``K``'s image."""
+        if not (self.height > 0 and self.width > 0 and self.row >= 0 and self.col >= 0
+                and self.row + self.height <= K.height and self.col + self.width <= K.width):
+            raise ConfigError(f"window {tuple(self)} (row, col, height, width) is not inside the "
+                              f"{K.width}x{K.height} image")
+        return Intrinsics(self.width, self.height, K.fx, K.fy, K.cx - self.col, K.cy - self.row,
+                          K.z_min, K.z_max)
+
+    def strided(self, stride: int) -> Window:
+        """The window in an image of every ``stride``-th pixel (pixel k there is pixel stride k
+        here), covering this one."""
+        r, c = self.row // stride, self.col // stride
+        r1, c1 = -(-(self.row + self.height) // stride), -(-(self.col + self.width) // stride)
+        return Window(r, c, r1 - r, c1 - c)
+
+
+def window_around(K: Intrinsics, p_camera: np.ndarray, radius: float, margin_px: int = 0) -> Window | None:
+    """The part of ``K``'s image a sphere of ``radius`` [m] at ``p_camera`` [m] (camera frame)
+    projects into, widened by ``margin_px``, clipped to the image; None when the sphere reaches
+    behind the near plane (no bounded window) or projects outside the image."""
+    x, y, z = (float(v) for v in p_camera)
+    if not z - radius > NEAR:
+        return None
+    h_u, h_v = K.fx * radius / (z - radius) + margin_px, K.fy * radius / (z - radius) + margin_px
+    u, v = K.fx * x / z + K.cx, K.fy * y / z + K.cy
+    c0, c1 = max(int(np.floor(u - h_u)), 0), min(int(np.ceil(u + h_u)) + 1, K.width)
+    r0, r1 = max(int(np.floor(v - h_v)), 0), min(int(np.ceil(v + h_v)) + 1, K.height)
+    return Window(r0, c0, r1 - r0, c1 - c0) if r1 > r0 and c1 > c0 else None
 
 
 def _gl_context(width: int, height: int):
@@ -65,14 +111,16 @@ class DepthRenderer:
         self._opt = mujoco.MjvOption()
         self._cam = mujoco.MjvCamera()
         self._rect = mujoco.MjrRect(0, 0, K.width, K.height)
-        self._buffer = np.empty((K.height, K.width), np.float32)
+        self._buffer = np.empty(K.height * K.width, np.float32)
         self._rgb = np.empty((K.height, K.width, 3), np.uint8)
 
-    def _draw(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray, geomgroup: np.ndarray | None) -> None:
+    def _draw(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray, geomgroup: np.ndarray | None,
+              K: Intrinsics) -> np.ndarray:
+        """Draw the scene through ``K`` (the renderer's or a window's); its depth buffer's array."""
         self._gl.make_current()
         self._opt.geomgroup[:] = 1 if geomgroup is None else np.asarray(geomgroup, dtype=np.uint8)
         self._opt.sitegroup[:] = 0  # sites are markers, not surfaces: rays pass through them
-        scn, K, n = self._scene, self.K, self.near
+        scn, n = self._scene, self.near
         mujoco.mjv_updateScene(self.model, mj_data, self._opt, None, self._cam,
                                mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC, scn)
         for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
@@ -89,29 +137,32 @@ class DepthRenderer:
             cam.frustum_center = n * ((K.width - 1) / 2 - K.cx) / K.fx
             cam.frustum_top = n * (K.cy + 0.5) / K.fy
             cam.frustum_bottom = n * (K.cy + 0.5 - K.height) / K.fy
+        self._rect.width, self._rect.height = K.width, K.height
         mujoco.mjr_render(self._rect, scn, self._con)
+        return self._buffer[:K.width * K.height].reshape(K.height, K.width)
 
     def depth(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray,
-              geomgroup: np.ndarray | None = None) -> np.ndarray:
+              geomgroup: np.ndarray | None = None, window: Window | None = None) -> np.ndarray:
         """Depth along the optical axis [m], float32 (H, W), NaN where no geom is within ``far``;
         ``geomgroup`` (six 0/1 flags) limits the geoms drawn, as in ``mujoco.mj_multiRay``
-        (default: every geom)."""
-        self._draw(mj_data, T_world_camera, geomgroup)
-        mujoco.mjr_readPixels(None, self._buffer, self._rect, self._con)
-        return _depth_from_buffer(self._buffer, self.near, self.far)
+        (default: every geom); ``window``: only that part of the image is drawn and returned."""
+        K = self.K if window is None else window.intrinsics(self.K)
+        buffer = self._draw(mj_data, T_world_camera, geomgroup, K)
+        mujoco.mjr_readPixels(None, buffer, self._rect, self._con)
+        return _depth_from_buffer(buffer, self.near, self.far)
 
     def depth_and_geoms(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray,
                         geomgroup: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Depth as :meth:`depth` and the id of the geom each pixel shows (-1 for none), from one
         rendering."""
-        self._draw(mj_data, T_world_camera, geomgroup)
-        mujoco.mjr_readPixels(self._rgb, self._buffer, self._rect, self._con)
+        buffer = self._draw(mj_data, T_world_camera, geomgroup, self.K)
+        mujoco.mjr_readPixels(self._rgb, buffer, self._rect, self._con)
         scn = self._scene
         lut = np.full(scn.ngeom + 1, -1, np.int32)  # colour k is the scene's geom with segid k - 1
         for g in scn.geoms[:scn.ngeom]:
             if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
                 lut[g.segid + 1] = g.objid
-        return _depth_from_buffer(self._buffer, self.near, self.far), _ids_from_colours(self._rgb, lut)
+        return _depth_from_buffer(buffer, self.near, self.far), _ids_from_colours(self._rgb, lut)
 
     def close(self) -> None:
         """Free the OpenGL resources (also freed when the renderer is collected)."""

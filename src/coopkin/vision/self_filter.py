@@ -13,7 +13,7 @@ import numpy as np
 from numba import njit, prange
 
 from .camera import Intrinsics
-from .render import DepthRenderer
+from .render import DepthRenderer, Window
 
 #: The group the copy puts every geom that is not an arm's in, and the groups it renders.
 _HIDDEN = 5
@@ -44,19 +44,24 @@ class SelfFilter:
                             K.z_min, K.z_max)  # pixel k here is pixel s k of the full image
         self.renderer = DepthRenderer(self.model, self.K)
 
-    def apply(self, depth: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """``depth`` with the arms' pixels blanked; ``q`` (arms, 6): measured joint angles [rad]."""
+    def apply(self, depth: np.ndarray, q: np.ndarray, window: Window | None = None) -> np.ndarray:
+        """``depth`` with the arms' pixels blanked; ``q`` (arms, 6): measured joint angles [rad];
+        ``window``: only the pixels in it, widened to whole ``stride`` x ``stride`` blocks, are
+        filtered (the others are returned as they are)."""
         for adr, qa in zip(self.adr, q, strict=True):
             self.data.qpos[adr] = qa
         mujoco.mj_kinematics(self.model, self.data)
-        arms = self.renderer.depth(self.data, self.T_world_camera, _SHOWN)
-        return _blank(np.ascontiguousarray(depth, dtype=np.float32), arms, self.stride, self.margin)
+        coarse = None if window is None else window.strided(self.stride)
+        arms = self.renderer.depth(self.data, self.T_world_camera, _SHOWN, coarse)
+        r0, c0 = (0, 0) if coarse is None else (coarse.row * self.stride, coarse.col * self.stride)
+        return _blank(np.ascontiguousarray(depth, dtype=np.float32), arms, self.stride, self.margin, r0, c0)
 
 
 @njit(cache=True, parallel=True)
-def _blank(depth, arms, stride, margin):  # pragma: no cover - compiled
+def _blank(depth, arms, stride, margin, r0, c0):  # pragma: no cover - compiled
     """``depth`` with NaN where it is at or beyond the ``arms``' depth (NaN: no arm) less
-    ``margin``; ``arms`` has one pixel per ``stride`` x ``stride`` block of ``depth``."""
+    ``margin``; ``arms`` has one pixel per ``stride`` x ``stride`` block of ``depth``, its first
+    at row ``r0``, column ``c0``."""
     h, w = depth.shape
     out = depth.copy()
     for r in prange(arms.shape[0]):
@@ -64,8 +69,8 @@ def _blank(depth, arms, stride, margin):  # pragma: no cover - compiled
             limit = arms[r, c] - margin
             if np.isnan(limit):  # no arm in this block
                 continue
-            for i in range(r * stride, min(r * stride + stride, h)):
-                for j in range(c * stride, min(c * stride + stride, w)):
+            for i in range(r0 + r * stride, min(r0 + r * stride + stride, h)):
+                for j in range(c0 + c * stride, min(c0 + c * stride + stride, w)):
                     if depth[i, j] >= limit:
                         out[i, j] = np.nan
     return out

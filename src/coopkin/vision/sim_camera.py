@@ -9,7 +9,7 @@ import numpy as np
 
 from .camera import DepthFrame, Intrinsics
 from .kinect import KinectNoise
-from .render import DepthRenderer, incidence_angles
+from .render import DepthRenderer, Window, incidence_angles
 
 
 class SimDepthCamera:
@@ -26,18 +26,25 @@ class SimDepthCamera:
         self.T_world_camera = np.asarray(T_world_camera, dtype=float)
         self.renderer = DepthRenderer(mj_model, self.K)
 
-    def true_depth(self) -> tuple[np.ndarray, np.ndarray]:
-        """Noise-free depth [m] (NaN where no geom is seen) and incidence angle [rad] per pixel."""
-        depth = self.renderer.depth(self.data, self.T_world_camera)
-        return depth, incidence_angles(depth, self.K)
+    def true_depth(self, window: Window | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Noise-free depth [m] (NaN where no geom is seen) and incidence angle [rad] per pixel, of
+        the whole image or of ``window``."""
+        depth = self.renderer.depth(self.data, self.T_world_camera, window=window)
+        return depth, incidence_angles(depth, self.K if window is None else window.intrinsics(self.K))
 
     def geom_ids(self, geomgroup: np.ndarray | None = None) -> np.ndarray:
         """Id of the geom each pixel sees first (-1 for none), shape (H, W); ``geomgroup``
         (six 0/1 flags) limits the geoms that count, as in ``mujoco.mj_multiRay``."""
         return self.renderer.depth_and_geoms(self.data, self.T_world_camera, geomgroup)[1]
 
-    def capture(self, t: float, truth: dict | None = None) -> DepthFrame:
-        """One frame at time ``t`` [s] with the ground truth given by the caller."""
-        depth, theta = self.true_depth()
+    def capture(self, t: float, truth: dict | None = None, window: Window | None = None) -> DepthFrame:
+        """One frame at time ``t`` [s] with the ground truth given by the caller; with ``window``
+        only that part of the image is simulated (the rest is NaN: no return), for a consumer that
+        reads nothing else."""
+        depth, theta = self.true_depth(window)
         noisy = self.noise.apply(depth, theta, self.K.z_min, self.K.z_max, self.rng)
+        if window is not None:
+            whole = np.full((self.K.height, self.K.width), np.nan, np.float32)
+            whole[window.slices] = noisy
+            noisy = whole
         return DepthFrame(t, noisy, self.K, self.T_world_camera.copy(), dict(truth or {}))
