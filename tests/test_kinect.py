@@ -1,4 +1,4 @@
-"""The Kinect noise model's random draws: each pixel's own standard normal draws (SplitMix64 words
+"""The Kinect noise model's random draws: each pixel's own standard normal draws (16-bit uniforms
 looked up in the normal's quantiles), independent of its neighbours', new every frame."""
 
 import numpy as np

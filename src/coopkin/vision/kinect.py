@@ -12,10 +12,6 @@ HALF_PI = np.pi / 2
 #: The 65,536 quantiles (k + 1/2) / 65536 of the standard normal: a uniform 16-bit draw looked up here
 #: is a standard normal draw (|N| <= 4.3), at a tenth of the cost of sampling one with NumPy.
 NORMAL_QUANTILES = ndtri((np.arange(65536) + 0.5) / 65536).astype(np.float32)
-#: SplitMix64 (Steele, Lea & Flood 2014): its k-th output is mix(seed + k * GAMMA), so each pixel
-#: draws its own 64 bits (three 16-bit uniforms) from the frame's seed, in any order.
-_GAMMA = np.uint64(0x9E3779B97F4A7C15)
-_MIX = (np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB))
 
 
 @dataclass(frozen=True)
@@ -51,59 +47,42 @@ class KinectNoise:
             out = depth.astype(np.float32).copy()
             out[~np.isfinite(out) | (out < z_min) | (out > z_max)] = np.nan
             return out
-        seed = np.uint64(rng.integers(0, 2**63, dtype=np.int64))
+        draws = rng.integers(0, 65536, size=(3, *depth.shape), dtype=np.uint16)
         return _apply_kernel(np.ascontiguousarray(depth, dtype=np.float32),
-                             np.ascontiguousarray(theta, dtype=np.float32), seed, NORMAL_QUANTILES,
+                             np.ascontiguousarray(theta, dtype=np.float32), draws, NORMAL_QUANTILES,
                              self.a, self.b, self.z0,
                              self.c, self.lateral_px, self.lateral_angle, self.inv_depth_step,
                              np.radians(self.max_incidence_deg), z_min, z_max)
 
 
-@njit(cache=True, inline="always")
-def _splitmix64(seed, k):  # pragma: no cover - compiled
-    """The k-th 64-bit output of SplitMix64 started at ``seed``."""
-    x = seed + np.uint64(k) * _GAMMA
-    x = (x ^ (x >> np.uint64(30))) * _MIX[0]
-    x = (x ^ (x >> np.uint64(27))) * _MIX[1]
-    return x ^ (x >> np.uint64(31))
-
-
-@njit(cache=True, inline="always")
-def _angle_ratio(th):  # pragma: no cover - compiled
-    """th / (pi/2 - th), the growth of both sigmas with the incidence angle th [rad]."""
-    return th / (HALF_PI - th)
-
-
 @njit(cache=True, parallel=True)
-def _apply_kernel(depth, theta, seed, normal, a, b, z0, c, lat_px, lat_ang, step, max_inc, z_min,
+def _apply_kernel(depth, theta, draws, normal, a, b, z0, c, lat_px, lat_ang, step, max_inc, z_min,
                   z_max):  # pragma: no cover - compiled
     """Per pixel: lateral resampling, axial noise, 1/z quantization, dropouts (see KinectNoise);
-    pixel k's three standard normal draws are ``normal`` at the three low 16-bit words of the
-    SplitMix64 output k from ``seed``; rows in parallel."""
+    ``normal[draws]`` are the standard normal draws; rows in parallel (each pixel its own draws)."""
     h, w = depth.shape
     out = np.empty((h, w), dtype=np.float32)
     cap = np.radians(89.0)
-    mask, inv_step = np.uint64(0xFFFF), 1.0 / step
     for i in prange(h):
         for j in range(w):
-            if not np.isfinite(depth[i, j]):
+            z = depth[i, j]
+            if not np.isfinite(z):
                 out[i, j] = np.nan
                 continue
-            bits = _splitmix64(seed, i * w + j)
-            sig_l = lat_px + lat_ang * _angle_ratio(min(theta[i, j], cap))
-            ii = min(max(i + int(np.rint(normal[bits & mask] * sig_l)), 0), h - 1)
-            jj = min(max(j + int(np.rint(normal[(bits >> np.uint64(16)) & mask] * sig_l)), 0), w - 1)
+            th = min(theta[i, j], cap)
+            sig_l = lat_px + lat_ang * th / (HALF_PI - th)
+            ii = min(max(i + int(np.rint(normal[draws[0, i, j]] * sig_l)), 0), h - 1)
+            jj = min(max(j + int(np.rint(normal[draws[1, i, j]] * sig_l)), 0), w - 1)
             z = depth[ii, jj]
             th = min(theta[ii, jj], cap)
             if not np.isfinite(z) or th > max_inc:
                 out[i, j] = np.nan
                 continue
-            r = _angle_ratio(th)
-            sig_z = a + b * (z - z0) ** 2 + c / np.sqrt(z) * r * r
-            z = z + normal[(bits >> np.uint64(32)) & mask] * sig_z
+            sig_z = a + b * (z - z0) ** 2 + c / np.sqrt(z) * th * th / (HALF_PI - th) ** 2
+            z = z + normal[draws[2, i, j]] * sig_z
             if z <= 0:
                 out[i, j] = np.nan
                 continue
-            z = 1.0 / (np.rint(inv_step / z) * step)
+            z = 1.0 / (np.rint((1.0 / z) / step) * step)
             out[i, j] = z if z_min <= z <= z_max else np.nan
     return out
