@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import progress
 from ..errors import ConfigError
-from .cluster import map_trials, ray_session
+from .cluster import map_trials, one_thread, ray_session
 from .perturbation import Perturbation, Spread, draw, trial_seed
 from .results import figures, read_table, summarize, write_table
 from .trial import TrialSetup, trial, warm_up
@@ -43,7 +43,7 @@ def plan(setup: TrialSetup, spread: Spread, trials: int, seed: int, first: int =
 def plan_one(setup: TrialSetup, spread: Spread, seed: int, k: int) -> Call:
     """Trial ``k`` alone: the same draw and noise seed as inside the full run."""
     ss = trial_seed(seed, k)
-    pert = draw(spread, setup.scene(), np.random.default_rng(ss))
+    pert = draw(spread, setup.scene(), np.random.default_rng(ss), camera=setup.perception)
     return setup, pert, int(ss.generate_state(1)[0])
 
 
@@ -68,6 +68,7 @@ def run(setup: TrialSetup, spread: Spread, trials: int, seed: int, out: Path, *,
     meta = {"seed": seed, "spread": spread.as_dict(), "setup": setup.describe()}
     out.mkdir(parents=True, exist_ok=True)
     if replay is not None:
+        one_thread()  # as in a worker: the row is the run's, bit for bit
         row = _label(replay, seed, calls[0], trial(*calls[0]))
         path = out / f"trial_{replay}.json"
         path.write_text(json.dumps({**meta, "row": row}, indent=2, default=str) + "\n")
@@ -88,7 +89,7 @@ def run(setup: TrialSetup, spread: Spread, trials: int, seed: int, out: Path, *,
         map_trials(_warm_worker, [()] * concurrency, concurrency, hard_limit_s=WARMUP_LIMIT_S)
         t_warm = time.perf_counter() - t0
         t0 = time.perf_counter()
-        rows = map_trials(trial, calls, concurrency, hard_limit_s=2 * setup.time_limit_s + 60.0,
+        rows = map_trials(trial, calls, concurrency, hard_limit_s=2 * setup.limit_s + 60.0,
                           on_result=finished)
         t_trials = time.perf_counter() - t0
         bar.close()
