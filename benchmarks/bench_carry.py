@@ -14,7 +14,9 @@ each MuJoCo option costs and buys.
    (0.5 ms, 10 no-slip iterations): the RMS pad-force difference and the largest box-to-pad offset
    difference over the carry.
 
-Run: PYTHONPATH=src .venv/bin/python benchmarks/bench_carry.py [--quick] [--no-options] [--json OUT.json]
+Run: PYTHONPATH=src .venv/bin/python benchmarks/bench_carry.py [--quick] [--no-options] [--repeat N]
+[--json OUT.json]; ``--repeat``: how many carries (and whole trials of each kind) are timed, the median
+reported with every run.
 """
 
 from __future__ import annotations
@@ -120,7 +122,7 @@ def trials(n: int) -> dict:
             cpus.append(time.process_time() - c)
             walls.append(row["trial_wall_s"])
         out[name] = {"median_wall_s": float(np.median(walls)), "all_wall_s": walls,
-                     "median_cpu_s": float(np.median(cpus)), "last_status": row["status"]}
+                     "median_cpu_s": float(np.median(cpus)), "all_cpu_s": cpus, "last_status": row["status"]}
     return out
 
 
@@ -141,21 +143,36 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the short 3 cm lift instead of the full path")
     ap.add_argument("--no-options", action="store_true", help="skip the MuJoCo options table")
+    ap.add_argument("--repeat", type=int, default=3, help="timed carries and trials of each kind (median)")
     ap.add_argument("--json", default=None, help="write the results here")
     args = ap.parse_args()
+    if args.repeat < 1:
+        ap.error(f"--repeat must be >= 1, got {args.repeat}")
     run = dual_arm.RunSpec("short", "3 cm lift", 0.0, 0.03, 0.0) if args.quick else dual_arm.RUNS["path"]
     carry_and_replay(None, dual_arm.RunSpec("warm", "warm-up", 0.0, 0.01, 0.0))  # compile, import
-    res = {"machine": f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start (shared)",
-           "carry": carry_and_replay(None, run), "trials": trials(1 if args.quick else 3)}
-    c = res["carry"]
-    print(f"carry loop {c['loop_wall_s']:.2f} s for {c['simulated_s']:.1f} s simulated; the same commands "
-          f"through mj_step alone {c['physics_only_wall_s']:.2f} s: the loop runs at "
-          f"{100 * c['physics_share_of_loop']:.0f} % of its physics-only ceiling "
-          f"({c['physics_us_per_step']:.1f} us per physics step); in CPU time (this process only) "
-          f"{c['loop_cpu_s']:.2f} s vs {c['physics_only_cpu_s']:.2f} s: "
-          f"{100 * c['physics_share_of_loop_cpu']:.0f} %")
+    res = {"machine": f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start (shared)"}
+    carries = []
+    for _ in range(args.repeat):
+        c = carry_and_replay(None, run)
+        carries.append({k: v for k, v in c.items() if not k.startswith("_")})
+        print(f"carry loop {c['loop_wall_s']:.2f} s for {c['simulated_s']:.1f} s simulated; the same "
+              f"commands "
+              f"through mj_step alone {c['physics_only_wall_s']:.2f} s: the loop runs at "
+              f"{100 * c['physics_share_of_loop']:.0f} % of its physics-only ceiling "
+              f"({c['physics_us_per_step']:.1f} us per physics step); in CPU time (this process only) "
+              f"{c['loop_cpu_s']:.2f} s vs {c['physics_only_cpu_s']:.2f} s: "
+              f"{100 * c['physics_share_of_loop_cpu']:.0f} %")
+    res["carry"] = c
+    res["carries"] = carries
+    for key, what in (("physics_share_of_loop", "wall"), ("physics_share_of_loop_cpu", "CPU")):
+        shares = [100 * r[key] for r in carries]
+        print(f"physics-only ceiling share, {what}: median {np.median(shares):.0f} % of "
+              f"{' / '.join(f'{x:.0f}' for x in shares)} %")
+    res["trials"] = trials(args.repeat)
     for name, t in res["trials"].items():
-        print(f"whole trial ({name}): median {t['median_wall_s']:.2f} s wall, {t['median_cpu_s']:.2f} s CPU")
+        print(f"whole trial ({name}): median {t['median_wall_s']:.2f} s wall "
+              f"({' / '.join(f'{x:.2f}' for x in t['all_wall_s'])}), {t['median_cpu_s']:.2f} s CPU "
+              f"({' / '.join(f'{x:.2f}' for x in t['all_cpu_s'])})")
     res["options"] = {}
     if not args.no_options:
         runs = {name: carry_and_replay(o, run) for name, o in OPTIONS.items()}
@@ -172,7 +189,7 @@ def main() -> None:
         res["options"] = runs
     res["load_average_end"] = os.getloadavg()[0]
     if args.json:
-        strip = {k: v for k, v in res["carry"].items() if not k.startswith("_")}
+        strip = carries[-1]
         opts = {n: {k: v for k, v in o.items() if not k.startswith("_")} for n, o in res["options"].items()}
         with open(args.json, "w") as f:
             json.dump({**res, "carry": strip, "options": opts}, f, indent=2, default=str)
