@@ -41,9 +41,29 @@ class CarryTimeout(CoopkinError):
     """The carry ran past its wall-clock deadline."""
 
 
+#: The most periods the compiled carry runs in one call (between deadline checks and progress).
+STRETCH = 100
+
+
 def _minjerk(a: float, b: float, duration: float, t: float) -> tuple[float, float]:
     s, ds = minjerk(duration, t)
     return a + (b - a) * s, (b - a) * ds
+
+
+def _ramp(start: Sequence[float], end: float, duration: float, dt: float, ahead: int) -> tuple[np.ndarray,
+                                                                                            np.ndarray]:
+    """Each pad's standoff (n, M) [m] and its rate from ``start`` to ``end`` over ``duration`` [s],
+    one row per period of ``dt`` [s], ``ahead`` periods ahead."""
+    rows = [[_minjerk(float(a), end, duration, (k + ahead) * dt) for a in start]
+            for k in range(int(np.ceil(duration / dt)))]
+    out = np.array(rows, dtype=float).reshape(len(rows), len(start), 2)
+    return np.ascontiguousarray(out[..., 0]), np.ascontiguousarray(out[..., 1])
+
+
+def _still(T: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``n`` periods of the object held still at ``T``: references ahead, twists, current poses."""
+    poses = np.ascontiguousarray(np.broadcast_to(np.asarray(T, dtype=float), (n, 4, 4)))
+    return poses, np.zeros((n, 6)), poses
 
 
 class CarryRunner:
@@ -174,13 +194,9 @@ class CarryRunner:
         ``s`` [m] and rates ``ds``; TOUCH: given until a pad touches; SQUEEZE: the squeeze law, or
         SETTLED with nothing sent; HOLD: the squeeze law with contact watched), compiled or in
         Python. ``T``/``twist``: the reference ahead, ``T_now`` the current one."""
-        if self.deadline is not None and time.perf_counter() > self.deadline:
-            raise CarryTimeout("the carry ran past its time limit")
         if self._compiled is not None:
-            code = self._compiled.tick(mode, k, s, ds, T, twist, T_now, phase)
-            if code == kernel.LOST:
-                self._contact_lost(int(self._compiled.status[1]), phase, self._compiled.monitor.last)
-            return code
+            return self._periods(mode, k, phase, s[None], ds[None], T[None], twist[None], T_now[None])[1]
+        self._check_deadline()
         p, dt = self.params, self.team.period
         F = np.asarray(self.forces(), float)
         rates = np.zeros(len(self.team.members))
@@ -211,6 +227,39 @@ class CarryRunner:
             self._align(p.carry_tilt_gain)
         self._tick(phase, T, twist, standoffs, rates, F, T_now)
         return kernel.OK
+
+    def _periods(self, mode: int, k0: int, phase: str, s: np.ndarray, ds: np.ndarray, T: np.ndarray,
+                 twist: np.ndarray, T_now: np.ndarray, total: int = 0) -> tuple[int, int]:
+        """Periods ``k0``, ``k0 + 1``... of ``phase``, one per row of the references (as
+        :meth:`_period`: ``s``, ``ds`` (n, M), ``T``, ``T_now`` (n, 4, 4), ``twist`` (n, 6)), in
+        stretches of at most ``STRETCH`` periods (the deadline is checked and, with ``total`` the
+        phase's periods, the progress told between them). Returns (periods done, the code of the
+        last: OK when every row ran)."""
+        done = 0
+        while done < s.shape[0]:
+            end = min(s.shape[0], done + STRETCH)
+            if self._compiled is not None:
+                self._check_deadline()
+                ran, code = self._compiled.run(mode, k0 + done, s[done:end], ds[done:end], T[done:end],
+                                               twist[done:end], T_now[done:end], phase)
+                done += ran
+                if code == kernel.LOST:
+                    self._contact_lost(int(self._compiled.status[1]), phase, self._compiled.monitor.last)
+            else:
+                code = kernel.OK
+                while done < end and code == kernel.OK:
+                    code = self._period(mode, k0 + done, phase, s[done], ds[done], T[done], twist[done],
+                                        T_now[done])
+                    done += code == kernel.OK
+            if code != kernel.OK:
+                return done, code
+            if self.progress and total:
+                self.progress(phase, (k0 + done) / total)
+        return done, kernel.OK
+
+    def _check_deadline(self) -> None:
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise CarryTimeout("the carry ran past its time limit")
 
     def _align(self, gain: float) -> None:
         """Turn every touching pad at ``gain`` towards sitting flat on its face (needs the sensed
@@ -251,7 +300,6 @@ class CarryRunner:
         squeeze stops the team and is reported in ``log.stopped``."""
         p, dt = self.params, self.team.period
         n = len(self.team.members)
-        zero = np.zeros(6)
         ahead = self.team.lead  # periods of look-ahead on every reference (delay compensation)
         T0 = np.ascontiguousarray(T_world_object0, dtype=float)
         self.log.reserve(self._capacity(obj_phases))
@@ -263,27 +311,21 @@ class CarryRunner:
             self.log.measured = self.log.sensed = True
         try:
             self.log.phases["approach"] = self.t
-            for k in range(int(np.ceil(p.approach_time / dt))):
-                s, ds = _minjerk(p.ready_standoff, p.pregrasp_standoff, p.approach_time, (k + ahead) * dt)
-                self._period(kernel.GIVEN, k, "approach", np.full(n, s), np.full(n, ds), T0, zero, T0)
+            s, ds = _ramp([p.ready_standoff] * n, p.pregrasp_standoff, p.approach_time, dt, ahead)
+            self._periods(kernel.GIVEN, 0, "approach", s, ds, *_still(T0, s.shape[0]))
             self.log.phases["pre-grasp"] = self.t
             if self.tare is not None:
                 self.tare()
             self._held[:] = False
             self._standoffs[:] = p.pregrasp_standoff
-            for k in range(int(np.ceil(p.pregrasp_time / dt))):
-                s, ds = _minjerk(p.pregrasp_standoff, p.contact_standoff, p.pregrasp_time, (k + ahead) * dt)
-                self._period(kernel.TOUCH, k, "pre-grasp", np.full(n, s), np.full(n, ds), T0, zero, T0)
+            s, ds = _ramp([p.pregrasp_standoff] * n, p.contact_standoff, p.pregrasp_time, dt, ahead)
+            self._periods(kernel.TOUCH, 0, "pre-grasp", s, ds, *_still(T0, s.shape[0]))
             self.log.phases["squeeze"] = self.t
             self._squeeze(T0, self._standoffs.copy())
             T_end = self._carry(obj_phases, ahead) if obj_phases else T0
             self.log.phases["release"] = self.t
-            start = self.log.standoff[-1].copy()
-            T_end = np.ascontiguousarray(T_end, dtype=float)
-            for k in range(int(np.ceil(p.release_time / dt))):
-                vals = [_minjerk(s0, p.release_standoff, p.release_time, (k + ahead) * dt) for s0 in start]
-                self._period(kernel.GIVEN, k, "release", np.array([v[0] for v in vals]),
-                             np.array([v[1] for v in vals]), T_end, zero, T_end)
+            s, ds = _ramp(self.log.standoff[-1], p.release_standoff, p.release_time, dt, ahead)
+            self._periods(kernel.GIVEN, 0, "release", s, ds, *_still(T_end, s.shape[0]))
         except SafetyStop as exc:
             self.log.stopped = str(exc)
         finally:
@@ -309,14 +351,18 @@ class CarryRunner:
             place = guard and i == len(obj_phases) - 1
             touchdown = TouchdownDetector(p.touchdown_fraction)
             poses, twists = self._sampled(traj)
-            last = poses.shape[0] - 1
-            for k in range(poses.shape[0]):
-                j = min(k + ahead, last)
-                self._period(kernel.HOLD, k, name, zeros, zeros, poses[j], twists[j], poses[k])
-                if place and touchdown.update(self._carried_load()):
+            N = poses.shape[0]
+            j = np.minimum(np.arange(N) + ahead, N - 1)
+            if not place:  # in stretches: nothing is checked between periods
+                self._periods(kernel.HOLD, 0, name, np.zeros((N, n)), np.zeros((N, n)), poses[j], twists[j],
+                              poses, total=N)
+                continue
+            for k in range(N):
+                self._period(kernel.HOLD, k, name, zeros, zeros, poses[j[k]], twists[j[k]], poses[k])
+                if touchdown.update(self._carried_load()):
                     return self._held_pose(poses[k])
                 if self.progress and k % 100 == 0:
-                    self.progress(name, k / poses.shape[0])
+                    self.progress(name, k / N)
         end = obj_phases[-1][1].at(obj_phases[-1][1].duration)
         T_end = make_transform(end.R, end.p)
         if not guard:
@@ -347,11 +393,11 @@ class CarryRunner:
         self.squeeze.reset(-np.asarray(standoffs, float), bound=p.search_depth)
         self._depth[:] = -np.asarray(standoffs, float)
         self._recent[:] = 0.0
-        zero, zeros = np.zeros(6), np.zeros(n)
-        for k in range(int(np.ceil(p.squeeze_timeout / dt))):
-            if self._period(kernel.SQUEEZE, k, "squeeze", zeros, zeros, T_obj, zero, T_obj) == kernel.SETTLED:
-                self.squeeze.reset(self._depth, center=self._depth.copy())
-                return
+        N = int(np.ceil(p.squeeze_timeout / dt))
+        if self._periods(kernel.SQUEEZE, 0, "squeeze", np.zeros((N, n)), np.zeros((N, n)),
+                         *_still(T_obj, N))[1] == kernel.SETTLED:
+            self.squeeze.reset(self._depth, center=self._depth.copy())
+            return
         F, depth = self.log.forces[-1], self._depth
         tolerance = p.squeeze_tolerance * target
         i = int(np.argmin(np.abs(F - target) <= tolerance))

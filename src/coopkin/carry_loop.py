@@ -1,5 +1,6 @@
-"""The carry's control period as one compiled call (:func:`coopkin._period_kernel.period`), then
-``mj_step`` for the physics substeps.
+"""The carry's control periods compiled: each period one call of :func:`coopkin._period_kernel.period`
+(sensing to the log row), then MuJoCo's ``mj_step`` for the physics substeps and the ground truth's
+row, a whole stretch of a phase in one compiled call (:mod:`coopkin._periods_kernel`).
 
 The Python objects (team, members, simulated arms, pad sensors, their monitor, the squeeze law) stay
 the authoring layer: :func:`compiled_period` reads their settings and state into the kernel's
@@ -11,16 +12,17 @@ path (:func:`unsupported` says why)."""
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from . import _period_kernel as kernel
+from . import _periods_kernel as kernel_loop
 from ._period_kernel import AT_LIMIT, LOST, NOT_FINITE, OK, OVER_SPEED, SETTLED
 from .coopspace import LAMBDA_FLOOR
 from .errors import SafetyStop
 from .ftsensor import PadSensors
 from .monitor import ForceMonitor
 from .robots.sim import SimArm
+from .sim import native
 
 
 def unsupported(runner) -> str:
@@ -41,6 +43,7 @@ def unsupported(runner) -> str:
         (lambda: not all(type(r) is SimArm and not vars(r).keys() & patched for r in robots),
          "an arm is not a plain simulated arm"),
         (lambda: len({id(r.world) for r in robots}) != 1, "the arms are not in one world"),
+        (lambda: native.layout() is None, "MuJoCo's C structs are not laid out as declared"),
         (lambda: any(r.ideal_joints or not r.check_speed_limits or r.watchdog_periods < 1 for r in robots),
          "ideal joints, unchecked speeds or no watchdog"),
         (lambda: any(m.robot.model.dof != 6 for m in team.members), "arms without 6 joints"),
@@ -81,7 +84,7 @@ class CompiledPeriod:
         self.hold = np.array([r._pipe.hold_cycles for r in robots], dtype=np.int64)
         P = max(r._pipe.arrival.shape[0] for r in robots)
         self.jittered = [i for i, r in enumerate(robots) if r._pipe.jitter]
-        self._views, self._views_version = (), -1
+        self.offsets = native.layout()
         self._drawn = False
         self.jit = (np.full(M, -1, dtype=np.int64), np.zeros((M, P), dtype=np.int64),
                     np.zeros((M, P), dtype=np.int64), np.zeros((M, P, 6)), np.zeros((M, 3), dtype=np.int64),
@@ -159,52 +162,76 @@ class CompiledPeriod:
                                       "forces", "standoff", "e", "qd_cmd", "q")),
             self.status)
 
-    def tick(self, mode: int, k: int, s: np.ndarray, ds: np.ndarray, T_ref: np.ndarray, twist: np.ndarray,
-             T_now: np.ndarray, phase: str) -> int:
-        """One period: the compiled control (sensing to the log row), then the physics. Returns OK,
-        SETTLED (nothing sent), LOST (contact lost, nothing sent) or raises the Python path's error."""
-        runner, log, d, sen = self.runner, self.runner.log, self.d, self.sensors
+    def run(self, mode: int, k0: int, s: np.ndarray, ds: np.ndarray, T_ref: np.ndarray, twist: np.ndarray,
+            T_now: np.ndarray, phase: str) -> tuple[int, int]:
+        """Periods ``k0``, ``k0 + 1``... of ``phase``, one per row of the references (``s``, ``ds``
+        (n, M), ``T_ref`` (n, 4, 4), ``twist`` (n, 6), ``T_now`` (n, 4, 4), C-contiguous), each the
+        compiled control (sensing to the log row) then the physics, in as few compiled calls as the
+        buffers allow (one period per call where an arm's delay is jittered: its draws are Python's).
+        Returns (periods done, code): OK when every row ran, SETTLED (the squeeze settled) or LOST
+        (contact lost, ``status[1]`` names the arm) at the period that sent nothing; raises the
+        Python path's error otherwise."""
+        done, n = 0, s.shape[0]
+        while done < n:
+            ran, code = self._stretch(mode, k0 + done, s[done:], ds[done:], T_ref[done:], twist[done:],
+                                      T_now[done:], phase)
+            done += ran
+            if code != OK:
+                return done, code
+        return done, OK
+
+    def _stretch(self, mode: int, k0: int, s: np.ndarray, ds: np.ndarray, T_ref: np.ndarray,
+                 twist: np.ndarray, T_now: np.ndarray, phase: str) -> tuple[int, int]:
+        """As many of the rows as the sensors' drawn noise and the logs' room allow, in one call."""
+        runner, log, sen, truth = self.runner, self.runner.log, self.sensors, self.runner.truth
         if sen.counters[3] >= sen.noise.shape[0]:
             sen.refill()
         if log.n >= self._capacity:
             log.reserve(1)
             self._bind()
-        if self.jittered and not self._drawn:  # each jittered arm's delay for the next command sent
-            for i in self.jittered:
-                self.jit[0][i] = self.robots[i]._pipe.draw_delay()
-            self._drawn = True
-        self.status[3] = log.n
+        truth.reserve(1)
+        n = min(s.shape[0], sen.noise.shape[0] - sen.counters[3], self._capacity - log.n,
+                truth.T_box.shape[0] - truth.n)
+        if self.jittered:
+            n = 1
+            if not self._drawn:  # each jittered arm's delay for the next command sent
+                for i in self.jittered:
+                    self.jit[0][i] = self.robots[i]._pipe.draw_delay()
+                self._drawn = True
+        n0 = self.status[3] = log.n
         try:
-            code = kernel.period(mode, k, runner.t, s, ds, T_ref, twist, T_now, *self.contact_views(),
-                                 *self._args)
+            done, code, t = kernel_loop.periods(
+                mode, k0, runner.t, self.team.period, s[:n], ds[:n], T_ref[:n], twist[:n], T_now[:n],
+                self.m._address, self.d._address, self.offsets, self.world.substeps, self._args, truth.n,
+                truth._args)
         except np.linalg.LinAlgError:  # as CooperativeController.step
+            self._account(int(self.status[3]) - n0, phase, None)
             self.team.stop()
             raise SafetyStop("cooperative task Jacobian is singular: raise lambda0 or w0") from None
-        if code == OK:
-            self._drawn = False
-            log._phase[log.n] = phase
-            log.n += 1
-            mujoco.mj_step(self.m, d, nstep=self.world.substeps)
-            self.world.state_version += 1
-            if not runner.truth.record(self.contact_views()):  # the truth's row (scores only), finite state
-                raise FloatingPointError("MuJoCo state became non-finite")
-            runner.t += self.team.period
-            return OK
-        if code in (SETTLED, LOST):  # the runner's own outcomes (LOST: ``status[1]`` names the arm)
-            return code
+        self._account(done, phase, t)
+        if code == kernel_loop.NONFINITE_STATE:
+            raise FloatingPointError("MuJoCo state became non-finite")
+        if code in (OK, SETTLED, LOST):  # the runner's own outcomes
+            return done, code
         self.raise_for(code)
-        return code
+        return done, code
 
-    def contact_views(self) -> tuple:
-        """The contacts' arrays (views of mjData, whose sizes change as MuJoCo steps), fetched once
-        per state of the world: the ground truth's record after a step and the next period's
-        sensing read the same ones."""
-        if self._views_version != self.world.state_version:
-            d = self.d
-            c = d.contact
-            self._views = (c.geom1, c.geom2, c.efc_address, c.dim, c.frame, c.pos, c.friction, d.efc_force)
-            self._views_version = self.world.state_version
-        return self._views
+    def _account(self, done: int, phase: str, t: float | None) -> None:
+        """Take ``done`` periods run by the kernel into the log, the world, the truth and the clock
+        (``t`` [s]: the clock after them; None: advanced here)."""
+        runner, log, truth = self.runner, self.runner.log, self.runner.truth
+        log._phase[log.n:log.n + done] = phase
+        log.n += done
+        truth.n += done
+        self.world.state_version += done
+        truth.mark_recorded()
+        if t is None:
+            for _ in range(done):
+                runner.t += self.team.period
+        else:
+            runner.t = t
+        if done:
+            self._drawn = False
 
     def raise_for(self, code: int) -> None:
         """Stop every arm and raise what the Python path raises for status ``code``."""

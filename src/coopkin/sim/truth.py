@@ -14,10 +14,12 @@ from .contacts import ContactForces
 
 
 @njit(cache=True)
-def _record(n, geom1, geom2, efc_address, dim, frame, pos, friction, efc_force, pyramidal, probe_geom,
-            probe_others, probe_site, site_xpos, site_xmat, xpos, xmat, xquat, qpos, qvel, qfrc_actuator,
-            qfrc_gravcomp, box, box_v, sites, qadr, vadr, normal, force, torque, local, T_box, quat, v, T_tcp,
-            F, support, tau, q):  # pragma: no cover - compiled
+def record_row(n, geom1, geom2, efc_address, dim, frame, pos, friction, efc_force, pyramidal, probe_geom,
+               probe_others, probe_site, site_xpos, site_xmat, xpos, xmat, xquat, qpos, qvel, qfrc_actuator,
+               qfrc_gravcomp, box, box_v, sites, qadr, vadr, normal, force, torque, local, T_box, quat, v,
+               T_tcp, F, support, tau, q):  # pragma: no cover - compiled
+    """Row ``n`` of the truth from the current contacts and state (see :class:`TruthRecorder`);
+    returns whether the joint state is finite."""
     contact_wrenches(geom1, geom2, efc_address, dim, frame, pos, friction, efc_force, pyramidal, probe_geom,
                      probe_others, probe_site, site_xpos, site_xmat, normal, force, torque, local)
     M = sites.shape[0]
@@ -107,9 +109,13 @@ class TruthRecorder:
         if not contacts:
             c = self.d.contact
             contacts = (c.geom1, c.geom2, c.efc_address, c.dim, c.frame, c.pos, c.friction, self.d.efc_force)
-        finite = _record(self.n, *contacts, *self._args)
+        finite = record_row(self.n, *contacts, *self._args)
         self.n += 1
         return finite
+
+    def mark_recorded(self) -> None:
+        """The current state's row is written (by compiled code that records as it steps)."""
+        self._seen = self.world.state_version
 
     def __call__(self) -> dict:
         self.record()

@@ -1,0 +1,46 @@
+"""Compiled (numba) loop of many control periods of a carry with their physics: each period is
+:func:`coopkin._period_kernel.period` (sensing to the log row), then MuJoCo's own ``mj_step`` for
+the physics substeps and the ground truth's row (:func:`coopkin.sim.truth.record_row`, scores
+only), all in one call (:mod:`coopkin.sim.native` reaches the physics and the contacts).
+:mod:`coopkin.carry_loop` drives it a stretch of a phase at a time."""
+
+from __future__ import annotations
+
+from numba import njit
+
+from ._period_kernel import OK, period
+from .sim.native import contacts, step
+from .sim.truth import record_row
+
+#: Status of a stretch whose last physics step left a non-finite state (its rows are written).
+NONFINITE_STATE = 100
+
+
+@njit(cache=True)
+def periods(mode, k0, t, dt, s, ds, T_ref, twist, T_now, m, d, offsets, substeps, args, truth_n,
+            truth_args):  # pragma: no cover - compiled
+    """Periods ``k0``, ``k0 + 1``... of a phase under the law ``mode``, one per row of the references
+    (``s``, ``ds`` (n, M) standoffs [m] and rates, ``T_ref`` (n, 4, 4) and ``twist`` (n, 6) the
+    reference ahead, ``T_now`` (n, 4, 4) the current one), from time ``t`` [s] by ``dt``; ``m``,
+    ``d``: the mjModel's and mjData's addresses, ``offsets`` :func:`coopkin.sim.native.layout`,
+    ``args`` the period's arguments after the contacts, ``truth_n`` the truth's next row and
+    ``truth_args`` its arguments after the contacts. Stops at the first period that sends no
+    command. Returns (periods done, the status code: OK when every row ran, t after them)."""
+    done = 0
+    for j in range(s.shape[0]):
+        c = contacts(d, offsets)
+        code = period_with(mode, k0 + j, t, s[j], ds[j], T_ref[j], twist[j], T_now[j], c, args)
+        if code != OK:
+            return done, code, t
+        step(m, d, substeps)
+        done += 1
+        if not record_row(truth_n + j, *contacts(d, offsets), *truth_args):
+            return done, NONFINITE_STATE, t
+        t += dt
+    return done, OK, t
+
+
+@njit(cache=True)
+def period_with(mode, k, t, s, ds, T_ref, twist, T_now, c, args):  # pragma: no cover - compiled
+    """One :func:`coopkin._period_kernel.period` on the contacts ``c`` and the other arguments ``args``."""
+    return period(mode, k, t, s, ds, T_ref, twist, T_now, *c, *args)
