@@ -17,17 +17,21 @@ NONFINITE_STATE = 100
 
 
 @njit(cache=True)
-def periods(mode, k0, t, dt, s, ds, T_ref, twist, T_now, m, d, offsets, substeps, args, truth_n,
-            truth_args):  # pragma: no cover - compiled
+def periods(mode, k0, t, dt, s, ds, T_ref, twist, T_now, delays, jit_delay, m, d, offsets, substeps, args,
+            truth_n, truth_args):  # pragma: no cover - compiled
     """Periods ``k0``, ``k0 + 1``... of a phase under the law ``mode``, one per row of the references
     (``s``, ``ds`` (n, M) standoffs [m] and rates, ``T_ref`` (n, 4, 4) and ``twist`` (n, 6) the
-    reference ahead, ``T_now`` (n, 4, 4) the current one), from time ``t`` [s] by ``dt``; ``m``,
+    reference ahead, ``T_now`` (n, 4, 4) the current one), from time ``t`` [s] by ``dt``; ``delays``
+    (n, M) each period's jittered transport delays, copied into ``jit_delay`` (the period's own
+    argument; no rows: no jittered arm); ``m``,
     ``d``: the mjModel's and mjData's addresses, ``offsets`` :func:`coopkin.sim.native.layout`,
     ``args`` the period's arguments after the contacts, ``truth_n`` the truth's next row and
     ``truth_args`` its arguments after the contacts. Stops at the first period that sends no
     command. Returns (periods done, the status code: OK when every row ran, t after them)."""
     done = 0
     for j in range(s.shape[0]):
+        if delays.shape[0]:
+            jit_delay[:] = delays[j]
         c = contacts(d, offsets)
         code = period_with(mode, k0 + j, t, s[j], ds[j], T_ref[j], twist[j], T_now[j], c, args)
         if code != OK:

@@ -192,22 +192,18 @@ class CompiledPeriod:
         truth.reserve(1)
         n = min(s.shape[0], sen.noise.shape[0] - sen.counters[3], self._capacity - log.n,
                 truth.T_box.shape[0] - truth.n)
-        if self.jittered:
-            n = 1
-            if not self._drawn:  # each jittered arm's delay for the next command sent
-                for i in self.jittered:
-                    self.jit[0][i] = self.robots[i]._pipe.draw_delay()
-                self._drawn = True
+        delays = self._draw(n)
         n0 = self.status[3] = log.n
         try:
             done, code, t = kernel_loop.periods(
-                mode, k0, runner.t, self.team.period, s[:n], ds[:n], T_ref[:n], twist[:n], T_now[:n],
-                self.m._address, self.d._address, self.offsets, self.world.substeps, self._args, truth.n,
-                truth._args)
+                mode, k0, runner.t, self.team.period, s[:n], ds[:n], T_ref[:n], twist[:n], T_now[:n], delays,
+                self.jit[0], self.m._address, self.d._address, self.offsets, self.world.substeps, self._args,
+                truth.n, truth._args)
         except np.linalg.LinAlgError:  # as CooperativeController.step
             self._account(int(self.status[3]) - n0, phase, None)
             self.team.stop()
             raise SafetyStop("cooperative task Jacobian is singular: raise lambda0 or w0") from None
+        self._drawn_for(done, code not in (OK, kernel_loop.NONFINITE_STATE))
         self._account(done, phase, t)
         if code == kernel_loop.NONFINITE_STATE:
             raise FloatingPointError("MuJoCo state became non-finite")
@@ -230,8 +226,38 @@ class CompiledPeriod:
                 runner.t += self.team.period
         else:
             runner.t = t
-        if done:
-            self._drawn = False
+
+    def _draw(self, n: int) -> np.ndarray:
+        """Each jittered arm's transport delay [periods] for the next ``n`` commands sent (n, M; -1:
+        the arm's fixed delay), drawn as the Python path draws them, one period after the other
+        (the generators' states are kept to be set by :meth:`_drawn_for`)."""
+        if not self.jittered:
+            return np.empty((0, len(self.robots)), dtype=np.int64)
+        pipes = [self.robots[i]._pipe for i in self.jittered]
+        self._rng_states = [pipe._rng.bit_generator.state for pipe in pipes]
+        delays = np.full((n, len(self.robots)), -1, dtype=np.int64)
+        if self._drawn:  # the period that sent nothing keeps its draws
+            delays[0] = self.jit[0]
+        for j in range(int(self._drawn), n):
+            for i, pipe in zip(self.jittered, pipes, strict=True):
+                delays[j, i] = pipe.draw_delay()
+        self._rng_states_drawn = int(self._drawn)
+        return delays
+
+    def _drawn_for(self, done: int, stopped: bool) -> None:
+        """Leave the jittered arms' generators as the Python path leaves them after ``done`` periods
+        sent their commands and, when ``stopped``, one more drew and sent nothing (its draws kept
+        for the next)."""
+        if not self.jittered:
+            return
+        periods = done + stopped
+        pipes = [self.robots[i]._pipe for i in self.jittered]
+        for pipe, state in zip(pipes, self._rng_states, strict=True):
+            pipe._rng.bit_generator.state = state
+        for _ in range(self._rng_states_drawn, periods):
+            for i, pipe in zip(self.jittered, pipes, strict=True):
+                self.jit[0][i] = pipe.draw_delay()
+        self._drawn = stopped
 
     def raise_for(self, code: int) -> None:
         """Stop every arm and raise what the Python path raises for status ``code``."""
