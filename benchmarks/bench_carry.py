@@ -2,8 +2,9 @@
 each MuJoCo option costs and buys.
 
 1. The carry loop (the document's cell and path, cooperative task space, pad sensors; up to 100
-   periods with their physics in one compiled call, :mod:`coopkin.carry_loop`) is run; the same actuator commands (each
-   arm's logged command, which its servos ran: no transport delay here) are then replayed from the
+   periods with their physics in one compiled call, :mod:`coopkin.carry_loop`) is run; the same
+   actuator commands (each arm's logged command, which its servos ran: no transport delay here) are
+   then replayed from the
    same initial state through ``mj_step`` alone. Both run in this process, back to back, so their ratio
    holds on a loaded machine; absolute times do not. Wall and CPU time (``process_time``: this
    process's own, much less sensitive to other load on the machine) are both reported.
