@@ -231,13 +231,18 @@ def main() -> None:
     ap.add_argument("--table", action="store_true", help="with --rescore: a markdown table per variation")
     ap.add_argument("--timing", action="store_true", help="time localize alone on frames rendered first")
     a = ap.parse_args()
+    if a.trials < 1:
+        ap.error("--trials must be at least 1")
     if (a.thresholds or a.table) and not a.rescore:
         ap.error("--thresholds and --table apply to --rescore only")
     if a.rescore:
         rescore(a)
         return
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {a.cpu if a.cpu is not None else min(os.sched_getaffinity(0))})
+    if hasattr(os, "sched_setaffinity"):  # every thread (the libraries' pools exist already)
+        cpu = {a.cpu if a.cpu is not None else min(os.sched_getaffinity(0))}
+        tasks = Path("/proc/self/task")
+        for tid in [int(t.name) for t in tasks.iterdir()] if tasks.is_dir() else [0]:
+            os.sched_setaffinity(tid, cpu)
     seed0 = a.seed0 if a.seed0 is not None else (CALIBRATION_SEED0 if a.calibrate else 0)
     if a.timing:
         if a.legacy or a.calibrate:
@@ -248,9 +253,12 @@ def main() -> None:
     t0 = time.perf_counter()
     for i in range(a.trials):
         recs.append(trial(seed0 + i, a.legacy, not a.no_pose))
+        out = {"seed0": seed0, "legacy": a.legacy, "camera_pose": not a.no_pose, **summary(recs),
+               "records": recs}
+        if (i + 1) % 5 == 0:  # the trials so far, should the run be stopped (--rescore takes them)
+            a.out.write_text(json.dumps(out, indent=1))
         if (i + 1) % 20 == 0:
             print(f"{i + 1}/{a.trials} trials, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-    out = {"seed0": seed0, "legacy": a.legacy, "camera_pose": not a.no_pose, **summary(recs), "records": recs}
     if a.calibrate and not a.legacy:
         out["calibration"] = calibrate(recs)
     a.out.write_text(json.dumps(out, indent=1))
