@@ -2,7 +2,12 @@
 :func:`coopkin._period_kernel.period` (sensing to the log row), then MuJoCo's own ``mj_step`` for
 the physics substeps and the ground truth's row (:func:`coopkin.sim.truth.record_row`, scores
 only), all in one call (:mod:`coopkin.sim.native` reaches the physics and the contacts).
-:mod:`coopkin.carry_loop` drives it a stretch of a phase at a time."""
+:mod:`coopkin.carry_loop` drives it a stretch of a phase at a time.
+
+numba's cache keys this file's compiled code on this file alone: after a change in a function it
+calls (:mod:`coopkin._period_kernel`, :mod:`coopkin.sim.truth`...), delete
+``__pycache__/_periods_kernel.*.nb[ic]``, or it runs the old one (seen once: the compiled carry then
+no longer matched the Python path bit for bit)."""
 
 from __future__ import annotations
 
