@@ -116,12 +116,12 @@ def test_a_perceived_trial_replays_identically(perceived):
     assert rows[0]["trial"] == 1
     ran, again = _untimed(rows[0]), _untimed(replay)
     assert ran.keys() == again.keys()
-    # The perception (hand-eye, localization, grasp) replays bit for bit; the carry after it to
-    # rounding: measured 1e-11 relative between the Ray worker and the in-process replay (a
-    # non-perceived trial's row is bitwise identical, test_robustness.py).
+    # Decisions (status, accepted, localized...) and counts replay exactly; the numbers to rounding:
+    # measured 1e-15 relative for the perception (grasp, hand-eye) and 1e-11 for the carry after it,
+    # between the Ray worker and the in-process replay (a trial without the camera replays bit for
+    # bit, test_robustness.py).
     for k, v in ran.items():
-        if isinstance(v, float) and not (k.startswith(("grasp_", "localization_", "handeye_", "camera_",
-                                                       "box_placement_"))):
+        if isinstance(v, float):
             assert again[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
         else:
             assert again[k] == v, k
