@@ -44,6 +44,6 @@ def test_localize_a_box_in_a_pcd_file(tmp_path):
 
 @pytest.mark.skipif(importlib.util.find_spec("rtde_receive") is None, reason="ur_rtde is not installed")
 def test_drive_ursim_with_ur_rtde(tmp_path):
-    out = run("ursim_ur_rtde.py", "127.0.0.231", cwd=tmp_path)
+    out = run("ursim_ur_rtde.py", "127.0.0.252", cwd=tmp_path)
     moved = float(re.search(r"base joint moved ([-+\d.]+) rad", out).group(1))
     assert abs(moved - 0.3) < 1e-3 and "robot mode 7" in out

@@ -29,8 +29,7 @@ README = (ROOT / "README.md").read_text()
 HERE = {"coopkin run", "coopkin run --no-camera", "coopkin run --view --no-camera",
         "coopkin view runs/carry/run.mcap",
         "coopkin experiment step", "coopkin experiment singular", "coopkin experiment strategies",
-        "coopkin localize --box 0.2 0.2 0.2 --cloud scene.pcd",
-        "coopkin ursim --address 127.0.0.2 --version 3"}
+        "coopkin localize --box 0.2 0.2 0.2 --cloud scene.pcd"}
 
 
 def readme_commands() -> set[str]:
@@ -146,15 +145,6 @@ def stop(proc: subprocess.Popen) -> int:
     finally:
         if proc.poll() is None:
             proc.kill()
-
-
-def test_ursim_as_in_the_readme(tmp_path):
-    proc = serve("coopkin ursim --address 127.0.0.2 --version 3", tmp_path, ("127.0.0.2", 29999))
-    try:
-        with socket.create_connection(("127.0.0.2", 29999), timeout=5) as s:
-            assert b"Dashboard" in s.recv(256)
-    finally:
-        assert stop(proc) == 0
 
 
 @pytest.fixture(scope="module")

@@ -30,7 +30,7 @@ def _record(address: str, hz: int, samples: int, out: Path) -> list[dict[str, st
 
 @pytest.mark.parametrize(("hz", "samples", "steps"), [(10, 12, {12, 13}), (50, 40, {2, 3}), (125, 100, {1})])
 def test_record_py_at_10_50_and_125_hz(tmp_path: Path, hz: int, samples: int, steps: set[int]) -> None:
-    address = f"127.0.0.{70 + hz % 50}"
+    address = f"127.0.0.{150 + hz % 50}"
     with serve(address, 3) as sim:
         rows = _record(address, hz, samples, tmp_path / "robot_data.csv")
         q_now = np.array(sim.controller.snapshot["actual_q"])

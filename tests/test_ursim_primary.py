@@ -142,7 +142,7 @@ def test_a_script_sent_to_the_primary_port_runs_and_shows_in_its_state():
 
 @pytest.mark.parametrize("series", [3, 5])
 def test_the_e_series_tool_settings_show_in_its_state_and_are_refused_on_cb3(series):
-    address = f"127.0.0.{97 + series}"
+    address = f"127.0.0.{140 + series}"
     with serve(address, series) as sim:
         _send(address, 30002, "set_tool_output_mode(1)\nset_tool_digital_output_mode(1, 3)\n"
                               "set_tool_communication(True, 1000000, 2, 2, 2.0, 4.5)\n")

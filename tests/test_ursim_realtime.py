@@ -43,7 +43,7 @@ def decode(package: bytes, series: int) -> dict[str, np.ndarray]:
             for name, (first, n) in columns.items()}
 
 
-@pytest.mark.parametrize(("series", "address"), [(3, "127.0.0.95"), (5, "127.0.0.96")])
+@pytest.mark.parametrize(("series", "address"), [(3, "127.0.0.141"), (5, "127.0.0.142")])
 def test_realtime_package_has_each_versions_layout_and_rtdes_values(series, address):
     names = sorted({RTDE_NAMES[k] for k in {**COLUMNS, **E_SERIES_COLUMNS}})
     rtde_rows: dict[float, dict] = {}

@@ -16,7 +16,7 @@ from coopkin.ursim.team import TeamSim
 def test_a_cycle_that_raises_puts_every_arm_in_a_protective_stop() -> None:
     model = ur5()
     q0 = start_configuration(model)
-    with TeamSim(model, SceneSpec(), [q0, q0], ["127.0.0.61", "127.0.0.62"]) as team:
+    with TeamSim(model, SceneSpec(), [q0, q0], ["127.0.0.63", "127.0.0.64"]) as team:
         for c in team.controllers:
             c.submit_program("speedj([0.05, 0, 0, 0, 0, 0], 1.0, 10)\n")
         time.sleep(0.3)
