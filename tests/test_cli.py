@@ -83,6 +83,7 @@ def free_address() -> str:
     raise RuntimeError("no free loopback address")
 
 
+@pytest.mark.realtime
 def test_ursim_serves_with_its_own_options_and_stops_on_ctrl_c():
     addr = free_address()
     proc = subprocess.Popen([sys.executable, "-m", "coopkin", "ursim", "--address", addr, "--version", "5"],

@@ -42,6 +42,7 @@ def test_localize_a_box_in_a_pcd_file(tmp_path):
     assert abs(float(rows[3]) - T[0, 3]) < 0.01 and abs(float(rows[11]) - T[2, 3]) < 0.01
 
 
+@pytest.mark.realtime
 @pytest.mark.skipif(importlib.util.find_spec("rtde_receive") is None, reason="ur_rtde is not installed")
 def test_drive_ursim_with_ur_rtde(tmp_path):
     out = run("ursim_ur_rtde.py", "127.0.0.252", cwd=tmp_path)

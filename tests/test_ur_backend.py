@@ -19,6 +19,9 @@ from coopkin.ur.client import ConnectionLost, RTDEClient
 from coopkin.ur.control_script import STALE_CYCLES
 from coopkin.ursim.main import serve
 
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
+
 
 @pytest.fixture(scope="module")
 def model():

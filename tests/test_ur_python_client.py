@@ -14,6 +14,10 @@ import pytest
 
 from coopkin.ursim.main import serve
 
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
+
+
 EXAMPLES = Path(__file__).parent / "data" / "ur_rtde_python_client" / "examples"
 CB3_PERIOD = 0.008
 

@@ -31,6 +31,10 @@ from coopkin.ursim.controller import Controller, RuntimeState, SafetyMode
 from coopkin.ursim.main import serve
 from coopkin.ursim.script_server import ProgramAssembler
 
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
+
+
 CB3_PERIOD = 0.008
 REGS = ", ".join(f"read_input_float_register({24 + j})" for j in range(6))
 

@@ -15,6 +15,9 @@ from coopkin.cli import main as cli_main
 from coopkin.ur import rtde
 from coopkin.ur.rtde_framing import PacketReader
 
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
+
 
 def start(*args: str) -> subprocess.Popen[str]:
     return subprocess.Popen([sys.executable, "-m", "coopkin", "ursim", *args], stdout=subprocess.PIPE,

@@ -14,8 +14,10 @@ import pytest
 from coopkin.ursim.main import serve
 from coopkin.ursim.modes import RobotMode, RuntimeState
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("dashboard_client") is None,
-                                reason="ur_rtde (dev extra) is not installed")
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = [pytest.mark.realtime,
+              pytest.mark.skipif(importlib.util.find_spec("dashboard_client") is None,
+                                 reason="ur_rtde (dev extra) is not installed")]
 
 CLIENT = r"""
 import json, sys, time

@@ -27,6 +27,10 @@ from urcl_servers import (
 from coopkin.ursim.controller import RuntimeState
 from coopkin.ursim.main import serve
 
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
+
+
 Q_HOME = [0.0, -1.571, 1.571, -1.571, -1.571, 0.0]
 
 

@@ -18,6 +18,10 @@ from coopkin.start_pose import start_configuration
 from coopkin.ursim.controller import Controller, RuntimeState
 from coopkin.ursim.main import serve
 
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
+
+
 CONNECTIONS, PACKETS = 50, 200  # 10,000 packets per port
 _WORDS = ["def", "end", "if", "while", "thread", "sec", "(", ")", "[", "]", "p[", ":", ",", "=", "+", "movej",
           "speedj", "sync()", "1e308", "-", "\"", "'", "#", "\n", "  ", "run", "join", "kill", "halt"]

@@ -15,8 +15,10 @@ import pytest
 
 from coopkin.ursim.main import serve
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("rtde_io") is None,
-                                reason="ur_rtde (dev extra) is not installed")
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = [pytest.mark.realtime,
+              pytest.mark.skipif(importlib.util.find_spec("rtde_io") is None,
+                                 reason="ur_rtde (dev extra) is not installed")]
 
 IO_CLIENT = r"""
 import json, sys, time

@@ -15,6 +15,10 @@ from sockets import recv_exact
 
 from coopkin.ursim.main import serve
 
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
+
+
 # sub-package payload layouts (after the uint32 size and uint8 type), big-endian, per generation
 ROBOT_MODE = {3: ">Q7?Bbddd", 5: ">Q7?Bbddd"}  # e-Series: + the remainder (reserved), parsed apart
 MASTERBOARD = ">IIBBddccddffffB??"  # then, without an immi interface: uint32, uint8, bool, uint8

@@ -17,6 +17,10 @@ from sockets import recv_exact
 from coopkin.ur.client import RTDEClient
 from coopkin.ursim.main import serve
 
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
+
+
 #: Message size by version: CB3 3.10+ ends at safety status (column 139); e-Series 5.10+ at the
 #: payload inertia (column 152).
 SIZE = {3: 1116, 5: 1220}

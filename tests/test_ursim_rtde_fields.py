@@ -11,6 +11,10 @@ from test_ursim import Client
 from coopkin.ur.rtde import FieldType as T
 from coopkin.ursim.main import serve
 
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
+
+
 #: Outputs of e-Series hardware, with their types: the tool's configurable output modes (guide: 5.2)
 #: and the built-in F/T sensor's raw wrench (5.9); a CB3 has neither.
 E_SERIES_ONLY = {"tool_output_mode": T.UINT8, "tool_digital_output0_mode": T.UINT8,

@@ -16,6 +16,10 @@ from coopkin.spatial import pose_to_urpose, urpose_to_pose
 from coopkin.ursim.controller import Controller, RuntimeState, SafetyMode
 from coopkin.ursim.main import serve
 
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
+
+
 Q_HOME = [0.0, -1.571, 1.571, -1.571, -1.571, 0.0]
 
 

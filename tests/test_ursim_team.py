@@ -5,12 +5,16 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pytest
 
 from coopkin.kinematics import ur5
 from coopkin.sim.scene import SceneSpec
 from coopkin.start_pose import start_configuration
 from coopkin.ursim.modes import RuntimeState, SafetyMode
 from coopkin.ursim.team import TeamSim
+
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = pytest.mark.realtime
 
 
 def test_a_cycle_that_raises_puts_every_arm_in_a_protective_stop() -> None:

@@ -16,8 +16,10 @@ from coopkin.kinematics import kinematics
 from coopkin.spatial import pose_to_urpose
 from coopkin.ursim.main import serve
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("rtde_control") is None,
-                                reason="ur_rtde is not installed (pip install ur-rtde)")
+#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+pytestmark = [pytest.mark.realtime,
+              pytest.mark.skipif(importlib.util.find_spec("rtde_control") is None,
+                                 reason="ur_rtde is not installed (pip install ur-rtde)")]
 
 Q_HOME = [0.0, -1.571, 1.571, -1.571, -1.571, 0.0]
 
@@ -145,7 +147,7 @@ def test_inverse_kinematics_and_flange_pose_match_the_model(cell):
     # ur_rtde 1.6.5 reads the flange pose from the output registers without waiting for the script:
     # the value the script wrote for the previous call (as against a real controller).
     control.call("getActualToolFlangePose")
-    time.sleep(4 * sim.controller.period)
+    time.sleep(0.2)  # the script answers within a cycle or two; 0.2 s leaves room on a loaded machine
     flange = control.call("getActualToolFlangePose")
     expected = pose_to_urpose(kinematics(model.with_tool(np.eye(4)), receive.call("getActualQ")).T_base_tool)
     np.testing.assert_allclose(flange, expected, atol=1e-6)
