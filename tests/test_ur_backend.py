@@ -19,7 +19,7 @@ from coopkin.ur.client import ConnectionLost, RTDEClient
 from coopkin.ur.control_script import STALE_CYCLES
 from coopkin.ursim.main import serve
 
-#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+#: Simulated controllers on the wall clock: run alone, after the other tests (scripts/test.sh).
 pytestmark = pytest.mark.realtime
 
 

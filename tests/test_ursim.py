@@ -31,7 +31,7 @@ from coopkin.ursim.controller import Controller, RuntimeState, SafetyMode
 from coopkin.ursim.main import serve
 from coopkin.ursim.script_server import ProgramAssembler
 
-#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+#: Simulated controllers on the wall clock: run alone, after the other tests (scripts/test.sh).
 pytestmark = pytest.mark.realtime
 
 

@@ -15,7 +15,7 @@ from coopkin.cli import main as cli_main
 from coopkin.ur import rtde
 from coopkin.ur.rtde_framing import PacketReader
 
-#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+#: Simulated controllers on the wall clock: run alone, after the other tests (scripts/test.sh).
 pytestmark = pytest.mark.realtime
 
 

@@ -14,7 +14,7 @@ import pytest
 from coopkin.ursim.main import serve
 from coopkin.ursim.modes import RobotMode, RuntimeState
 
-#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+#: Simulated controllers on the wall clock: run alone, after the other tests (scripts/test.sh).
 pytestmark = [pytest.mark.realtime,
               pytest.mark.skipif(importlib.util.find_spec("dashboard_client") is None,
                                  reason="ur_rtde (dev extra) is not installed")]

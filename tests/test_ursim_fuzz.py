@@ -18,7 +18,7 @@ from coopkin.start_pose import start_configuration
 from coopkin.ursim.controller import Controller, RuntimeState
 from coopkin.ursim.main import serve
 
-#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+#: Simulated controllers on the wall clock: run alone, after the other tests (scripts/test.sh).
 pytestmark = pytest.mark.realtime
 
 

@@ -15,7 +15,7 @@ import pytest
 
 from coopkin.ursim.main import serve
 
-#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+#: Simulated controllers on the wall clock: run alone, after the other tests (scripts/test.sh).
 pytestmark = [pytest.mark.realtime,
               pytest.mark.skipif(importlib.util.find_spec("rtde_io") is None,
                                  reason="ur_rtde (dev extra) is not installed")]

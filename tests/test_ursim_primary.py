@@ -15,7 +15,7 @@ from sockets import recv_exact
 
 from coopkin.ursim.main import serve
 
-#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+#: Simulated controllers on the wall clock: run alone, after the other tests (scripts/test.sh).
 pytestmark = pytest.mark.realtime
 
 

@@ -11,7 +11,7 @@ from test_ursim import Client
 from coopkin.ur.rtde import FieldType as T
 from coopkin.ursim.main import serve
 
-#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+#: Simulated controllers on the wall clock: run alone, after the other tests (scripts/test.sh).
 pytestmark = pytest.mark.realtime
 
 

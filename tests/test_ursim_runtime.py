@@ -16,7 +16,7 @@ from coopkin.spatial import pose_to_urpose, urpose_to_pose
 from coopkin.ursim.controller import Controller, RuntimeState, SafetyMode
 from coopkin.ursim.main import serve
 
-#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+#: Simulated controllers on the wall clock: run alone, after the other tests (scripts/test.sh).
 pytestmark = pytest.mark.realtime
 
 

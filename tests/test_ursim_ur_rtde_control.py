@@ -16,7 +16,7 @@ from coopkin.kinematics import kinematics
 from coopkin.spatial import pose_to_urpose
 from coopkin.ursim.main import serve
 
-#: Simulated controllers on the wall clock: run apart from the CPU-bound tests (scripts/test.sh).
+#: Simulated controllers on the wall clock: run alone, after the other tests (scripts/test.sh).
 pytestmark = [pytest.mark.realtime,
               pytest.mark.skipif(importlib.util.find_spec("rtde_control") is None,
                                  reason="ur_rtde is not installed (pip install ur-rtde)")]
