@@ -6,10 +6,10 @@ object's visible surface points with the measured depth at their pixels: a point
 something in front of it (a pad, an arm) is occluded and neither helps nor hurts; one whose pixel
 shows something behind it counts against the particle. Robust point-to-plane ICP on the pixels
 around the predicted mean (then, along a translation the fit leaves weak, the outline of the
-object's image: :mod:`coopkin.vision.outline`) is a measurement of the filter: a Gaussian factor
-on every particle's weight and the proposal of a few of them (one exactly at it). The particles
-carry the estimate (their weighted mean); the motion model carries a velocity and an angular
-rate, and with a small motion noise the prior smooths the measurement over frames (on the
+object's image; both in :mod:`coopkin.vision.track_measure`) is a measurement of the filter: a
+Gaussian factor on every particle's weight and the proposal of a few of them (one exactly at it).
+The particles carry the estimate (their weighted mean); the motion model carries a velocity and an
+angular rate, and with a small motion noise the prior smooths the measurement over frames (on the
 recorded frames of the two-arm carry: 1.5 against 2.1 mm median for the proposal-dominated filter
 before, ``benchmarks/bench_carry_tracking.py``). With one particle the filter is the ICP tracker
 (the ablation). A low fraction of matching points, or a pose the verification of the whole depth
@@ -19,104 +19,23 @@ tracker then re-localizes globally."""
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-from ..spatial import matrix_to_rotvec, rotvec_to_matrix, transform_inverse
+from ..spatial import matrix_to_rotvec, rotvec_to_matrix
 from .camera import DepthFrame, backproject
 from .cloud import frame_cloud, to_o3d
 from .hypotheses import support_plane
 from .localize import Localizer
 from .model import ObjectModel, rotation_error_deg
-from .outline import outline_offset
-from .se3 import mean_rotation, so3_exp, so3_log
-from .track_kernels import ClosestPointGrid, depth_log_likelihood, icp_grid, roi_points
+from .se3 import mean_rotation, so3_exp
+from .track_measure import FrameMeasurement
+from .track_params import TrackerParams
 from .verified import VerifiedLocalizer
-from .verify import ModelRenderer, verify
+from .verify import verify
 
-#: Log-likelihood of a point whose pixel shows nothing there (or outside the image), and of one that
-#: is hidden behind an occluder or has no depth (a neutral value close to a good match's).
-LL_MISS = -4.5
-LL_HIDDEN = -1.0
-#: The points of one particle are correlated; their summed log-likelihood is scaled to this many
-#: independent measurements.
-TEMPERATURE_POINTS = 30.0
-
-
-@dataclass(frozen=True)
-class TrackerParams:
-    """Particles, motion noise per frame ([m], [rad]), likelihood widths [m] (depth and occlusion
-    margin, both widened where ``sigma_depth_per_m2`` z^2 exceeds ``sigma_depth``), visible points used,
-    the ICP measurement (its information: the ICP's Gauss-Newton matrix scaled to ``icp_points``
-    independent points with the fit's residual, at least ``icp_noise_floor`` [m], plus the widest
-    noise ``icp_sigma_position`` / ``icp_sigma_rotation`` ([m], [rad]) in every direction; a
-    particle beyond ``icp_gate`` standard deviations gets the gate's weight, so a wrong fit cannot
-    outvote the depth image) and the fraction of particles drawn around it,
-    loss threshold (fraction of matching points) and frames before declaring loss; every
-    ``verify_every`` frames (every frame for the first ``probation_frames`` after a start or a
-    re-localization) the estimate is verified against the whole depth image
-    (:func:`coopkin.vision.verify.verify`, ``verify_rays`` pixels) and ``verify_frames`` checks in a
-    row scoring below ``verify_score`` (the localizer's score scale) call a global localization
-    near it: a pose more than ``distinct_mm`` / ``distinct_deg`` away replaces it (a consistent but
-    wrong pose: a flip, an offset, a look-alike), the same pose confirms it and lowers the
-    rejection threshold to ``confirm_margin`` below the confirmed score (something touching the
-    object, such as the gripper's pads, that the verification cannot explain), none declares it
-    lost unless at least ``keep_match`` of the visible model points still match (then the
-    localization is asked again after the next ``verify_frames`` failing checks). The ICP is robust
-    (a pass within ``refine_coarse``, then within ``refine_distance`` [m]),
-    on at most ``refine_points`` measured points, none of them within ``plane_margin`` +
-    ``plane_margin_per_m2`` z^2 [m] of the support plane (z: the point's depth [m]). With ``outline``,
-    a translation whose ICP information is below ``weak_ratio`` of the strongest is set by the
-    outline of the object's image (``outline_rays`` pixels; an offset beyond ``search_range`` [m] is
-    not trusted), which adds ``outline_sigma`` [m] of information along it. A score in between and
-    ``confident_score`` runs a global localization every ``recheck_every`` checks: a distinct pose
-    found "ok" with a higher score replaces the estimate (a look-alike that fits almost as well)."""
-
-    particles: int = 200
-    sigma_position: float = 0.001
-    sigma_rotation: float = 0.004
-    sigma_depth: float = 0.006
-    sigma_depth_per_m2: float = 0.0025
-    occlusion_margin: float = 0.015
-    model_points: int = 120
-    velocity_gain: float = 0.3
-    icp_sigma_position: float = 0.0015
-    icp_sigma_rotation: float = 0.01
-    icp_inject: float = 0.05
-    icp_points: float = 30.0
-    icp_noise_floor: float = 0.001
-    icp_gate: float = 4.0
-    outline: bool = True
-    weak_ratio: float = 0.15
-    search_range: float = 0.008
-    outline_rays: int = 3000
-    outline_sigma: float = 0.001
-    refine: bool = True
-    refine_iterations: int = 8
-    refine_distance: float = 0.012
-    refine_coarse: float = 0.025
-    plane_margin: float = 0.003
-    plane_margin_per_m2: float = 0.0025
-    roi_stride: int = 2
-    refine_points: int = 2000
-    refine_tolerance: float = 2e-5
-    lost_fraction: float = 0.35
-    keep_match: float = 0.6
-    lost_frames: int = 3
-    max_speed: float = 0.5
-    verify_every: int = 3
-    probation_frames: int = 15
-    verify_score: float = 0.92
-    verify_frames: int = 3
-    verify_rays: int = 1500
-    confident_score: float = 0.97
-    recheck_every: int = 5
-    confirm_margin: float = 0.05
-    distinct_mm: float = 10.0
-    distinct_deg: float = 5.0
-    seed: int = 0
+__all__ = ["LocalFix", "ParticleTracker", "TrackResult", "TrackerParams"]
 
 
 class TrackResult(NamedTuple):
@@ -150,8 +69,8 @@ class ParticleTracker:
         self.localizer = localizer
         self.params = params or TrackerParams()
         self.rng = np.random.default_rng(self.params.seed)
-        self._grid = ClosestPointGrid.build(model.points, max(self.params.refine_distance,
-                                                               self.params.refine_coarse))
+        self.measure = FrameMeasurement(model, self.params, self.rng)
+        self.renderer = self.measure.renderer
         self.R: np.ndarray | None = None
         self.p: np.ndarray | None = None
         self.velocity = np.zeros(3)
@@ -161,7 +80,6 @@ class ParticleTracker:
         self._last_seen: tuple[np.ndarray, float | None] | None = None
         self._last_pose: tuple[np.ndarray, float] | None = None
         self._bad = 0
-        self.renderer = ModelRenderer(model)
         self.use_camera_pose = use_camera_pose
         self.plane: np.ndarray | None = None
         self.score = float("nan")
@@ -202,117 +120,6 @@ class ParticleTracker:
         self.estimate = None
         self.R = self.p = None
 
-    def _visible_points(self, T: np.ndarray) -> np.ndarray:
-        """Model points facing the camera at pose T, thinned by a coarse z-buffer (object frame)."""
-        R, p = T[:3, :3], T[:3, 3]
-        pc = self.model.points @ R.T + p
-        facing = np.einsum("ij,ij->i", self.model.normals @ R.T, -pc) > 0
-        idx = np.nonzero(facing)[0]
-        if idx.size == 0:
-            return self.model.points[:0]
-        pts = pc[idx]
-        cell = 0.01
-        uv = np.floor(pts[:, :2] / pts[:, 2:3] / (cell / 1.5)).astype(np.int64)
-        key = uv[:, 0] * 1_000_003 + uv[:, 1]
-        order = np.argsort(pts[:, 2])
-        _, first = np.unique(key[order], return_index=True)
-        keep = idx[order[first]]
-        if keep.size > self.params.model_points:
-            keep = self.rng.choice(keep, self.params.model_points, replace=False)
-        return self.model.points[keep]
-
-    def _depth_widths(self, z: float) -> tuple[float, float]:
-        """The likelihood's depth width and occlusion margin [m] at depth z [m]: depth noise grows
-        with depth squared (structured light, stereo), and the widths with it."""
-        pr = self.params
-        scale = max(1.0, pr.sigma_depth_per_m2 * z * z / pr.sigma_depth)
-        return scale * pr.sigma_depth, scale * pr.occlusion_margin
-
-    def _log_likelihood(self, frame: DepthFrame, pts_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-particle log-likelihood (tempered) and match fraction."""
-        sigma, margin = self._depth_widths(float(np.mean(self.p[:, 2])))
-        ll, match = depth_log_likelihood(frame.depth, frame.intrinsics, self.R, self.p, pts_obj, sigma,
-                                         margin, LL_MISS, LL_HIDDEN)
-        return ll / (max(pts_obj.shape[0], 1) / TEMPERATURE_POINTS), match
-
-    def _refine(self, frame: DepthFrame, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Robust point-to-plane ICP of the measured points near the object (at most
-        ``refine_points`` of them) onto the model, from T: the fitted T_camera_object and its
-        information (see :class:`TrackerParams`)."""
-        pr = self.params
-        widest = np.diag(np.r_[np.full(3, pr.icp_sigma_rotation**-2), np.full(3, pr.icp_sigma_position**-2)])
-        if T[2, 3] <= 0:
-            return T, widest
-        pts = roi_points(frame.depth, frame.intrinsics, T[:3, 3], self.model.radius + 0.02, pr.roi_stride)
-        if self.plane is not None and pts.shape[0]:
-            # The support plane's own points (within its noise, which grows with depth squared)
-            # would be matched to the faces standing on it and pull the fit along them.
-            margin = pr.plane_margin + pr.plane_margin_per_m2 * pts[:, 2] ** 2
-            pts = pts[pts @ self.plane[:3] + self.plane[3] > margin]
-        if pts.shape[0] < 30:
-            return T, widest
-        if pts.shape[0] > pr.refine_points:
-            pts = pts[self.rng.choice(pts.shape[0], pr.refine_points, replace=False)]
-        m = self.model
-        T_oc = transform_inverse(T)
-        if pr.refine_coarse > pr.refine_distance:
-            T_oc = icp_grid(pts, self._grid, m.points, m.normals, T_oc, pr.refine_coarse,
-                            pr.refine_iterations, pr.refine_coarse / 2, pr.refine_tolerance).T_object_camera
-        fit = icp_grid(pts, self._grid, m.points, m.normals, T_oc, pr.refine_distance,
-                       pr.refine_iterations, pr.refine_distance / 2, pr.refine_tolerance)
-        if not fit.weight > 0:
-            return T, widest
-        noise2 = max(fit.residual_ms, pr.icp_noise_floor**2)
-        info = widest + fit.hessian * (pr.icp_points / fit.weight) / noise2
-        return transform_inverse(fit.T_object_camera), info
-
-    def _icp_measurement(self, T_meas: np.ndarray, info: np.ndarray) -> np.ndarray:
-        """Draw ``icp_inject`` of the particles from the ICP measurement T_meas (T_camera_object,
-        one exactly at it) and return every particle's gated Gaussian log-likelihood under it;
-        ``info`` is the measurement's information for a step (rotation vector, translation) applied
-        on the left of T_object_camera."""
-        pr = self.params
-        n = pr.particles
-        R_m, p_m = T_meas[:3, :3], T_meas[:3, 3]
-        k = max(1, round(pr.icp_inject * n))
-        idx = self.rng.choice(n, size=k, replace=False)
-        L = np.linalg.cholesky(np.linalg.inv(info))
-        d = np.vstack([np.zeros((1, 6)), self.rng.normal(size=(k - 1, 6)) @ L.T])
-        # T_object_camera of a drawn particle = [exp(d_rot), d_t] T_object_camera(meas); inverted.
-        R_step = so3_exp(d[:, :3])
-        R_oc = R_step @ R_m.T
-        self.R[idx] = np.swapaxes(R_oc, 1, 2)
-        t_oc = -(R_step @ (R_m.T @ p_m)) + d[:, 3:]
-        self.p[idx] = -np.einsum("kji,kj->ki", R_oc, t_oc)
-        # Each particle's step from the measurement: D = T_object_camera(particle) T_camera_object(meas).
-        D_R = np.swapaxes(self.R, 1, 2) @ R_m
-        D_t = np.einsum("kji,kj->ki", self.R, p_m - self.p)
-        delta = np.hstack([so3_log(D_R), D_t])
-        m2 = np.einsum("ki,ij,kj->k", delta, info, delta)
-        return np.logaddexp(-0.5 * m2, -0.5 * pr.icp_gate**2)
-
-    def _outline_fix(self, frame: DepthFrame, T: np.ndarray,
-                     info: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Along the translation whose information is below ``weak_ratio`` of the strongest, the
-        pose is moved to where the measured outline is (:func:`outline_offset`, at most
-        ``search_range`` [m]) and the measurement gains ``outline_sigma`` [m] of information along
-        it (``info``: rotation vector, translation, object frame)."""
-        pr = self.params
-        w, V = np.linalg.eigh(info[3:, 3:])
-        if w[0] >= pr.weak_ratio * w[-1]:
-            return T, info
-        u = V[:, 0]
-        sigma, margin = self._depth_widths(T[2, 3])
-        fix = outline_offset(self.renderer, self._grid, self.model.normals, self.model.points, frame.depth,
-                             frame.intrinsics, T, u, 2.5 * sigma, margin, pr.outline_rays, self.plane,
-                             pr.plane_margin, pr.plane_margin_per_m2)
-        if fix is None or abs(fix.offset) > pr.search_range:
-            return T, info
-        out = T.copy()
-        out[:3, 3] += fix.offset * (T[:3, :3] @ u)
-        info = info + np.pad(np.outer(u, u), ((3, 0), (3, 0))) / pr.outline_sigma**2
-        return out, info
-
     def update(self, frame: DepthFrame) -> TrackResult:
         """Process one frame: predict, weight, estimate, refine; re-localize when lost."""
         t0 = time.perf_counter()
@@ -333,7 +140,7 @@ class ParticleTracker:
         self.R = so3_exp(self.rng.normal(scale=pr.sigma_rotation, size=(n, 3))) @ rotvec_to_matrix(
             self.rate * dt) @ self.R
         ll_icp = np.zeros(n)
-        pts = self._visible_points(self.estimate)
+        pts = self.measure.visible_points(self.estimate)
         if pr.refine:
             # ICP (and the outline along a weak translation) from the predicted estimate is a
             # measurement of the filter: it weights the particles and proposes some of them; it
@@ -341,11 +148,11 @@ class ParticleTracker:
             T_prior = np.eye(4)
             T_prior[:3, :3] = rotvec_to_matrix(self.rate * dt) @ self.estimate[:3, :3]
             T_prior[:3, 3] = self.estimate[:3, 3] + self.velocity * dt
-            T_meas, info = self._refine(frame, T_prior)
+            T_meas, info = self.measure.refine(frame, T_prior, self.plane)
             if pr.outline:
-                T_meas, info = self._outline_fix(frame, T_meas, info)
-            ll_icp = self._icp_measurement(T_meas, info)
-        ll, match = self._log_likelihood(frame, pts)
+                T_meas, info = self.measure.outline_fix(frame, T_meas, info, self.plane)
+            ll_icp = self.measure.inject(self.R, self.p, T_meas, info)
+        ll, match = self.measure.log_likelihood(frame, self.R, self.p, pts)
         ll = ll + ll_icp
         w = np.exp(ll - ll.max())
         w /= w.sum()
@@ -444,7 +251,7 @@ class ParticleTracker:
         T_last, last_score = self._last_pose
         pr = self.params
         self._find_plane(frame)
-        T, _ = self._refine(frame, T_last)
+        T, _ = self.measure.refine(frame, T_last, self.plane)
         v = verify(self.renderer, frame.depth, frame.intrinsics, T, self.plane, pr.verify_rays)
         ok = v.score >= min(pr.verify_score, last_score - pr.confirm_margin)
         return LocalFix("ok", T, v.score, self.plane) if ok else None

@@ -1,0 +1,88 @@
+"""The particle tracker's parameters and the constants of its depth likelihood
+(:class:`coopkin.vision.tracker.ParticleTracker`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Log-likelihood of a point whose pixel shows nothing there (or outside the image), and of one that
+#: is hidden behind an occluder or has no depth (a neutral value close to a good match's).
+LL_MISS = -4.5
+LL_HIDDEN = -1.0
+#: The points of one particle are correlated; their summed log-likelihood is scaled to this many
+#: independent measurements.
+TEMPERATURE_POINTS = 30.0
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """Particles, motion noise per frame ([m], [rad]), likelihood widths [m] (depth and occlusion
+    margin, both widened where ``sigma_depth_per_m2`` z^2 exceeds ``sigma_depth``), visible points used,
+    the ICP measurement (its information: the ICP's Gauss-Newton matrix scaled to ``icp_points``
+    independent points with the fit's residual, at least ``icp_noise_floor`` [m], plus the widest
+    noise ``icp_sigma_position`` / ``icp_sigma_rotation`` ([m], [rad]) in every direction; a
+    particle beyond ``icp_gate`` standard deviations gets the gate's weight, so a wrong fit cannot
+    outvote the depth image) and the fraction of particles drawn around it,
+    loss threshold (fraction of matching points) and frames before declaring loss; every
+    ``verify_every`` frames (every frame for the first ``probation_frames`` after a start or a
+    re-localization) the estimate is verified against the whole depth image
+    (:func:`coopkin.vision.verify.verify`, ``verify_rays`` pixels) and ``verify_frames`` checks in a
+    row scoring below ``verify_score`` (the localizer's score scale) call a global localization
+    near it: a pose more than ``distinct_mm`` / ``distinct_deg`` away replaces it (a consistent but
+    wrong pose: a flip, an offset, a look-alike), the same pose confirms it and lowers the
+    rejection threshold to ``confirm_margin`` below the confirmed score (something touching the
+    object, such as the gripper's pads, that the verification cannot explain), none declares it
+    lost unless at least ``keep_match`` of the visible model points still match (then the
+    localization is asked again after the next ``verify_frames`` failing checks). The ICP is robust
+    (a pass within ``refine_coarse``, then within ``refine_distance`` [m]),
+    on at most ``refine_points`` measured points, none of them within ``plane_margin`` +
+    ``plane_margin_per_m2`` z^2 [m] of the support plane (z: the point's depth [m]). With ``outline``,
+    a translation whose ICP information is below ``weak_ratio`` of the strongest is set by the
+    outline of the object's image (``outline_rays`` pixels; an offset beyond ``search_range`` [m] is
+    not trusted), which adds ``outline_sigma`` [m] of information along it. A score in between and
+    ``confident_score`` runs a global localization every ``recheck_every`` checks: a distinct pose
+    found "ok" with a higher score replaces the estimate (a look-alike that fits almost as well)."""
+
+    particles: int = 200
+    sigma_position: float = 0.001
+    sigma_rotation: float = 0.004
+    sigma_depth: float = 0.006
+    sigma_depth_per_m2: float = 0.0025
+    occlusion_margin: float = 0.015
+    model_points: int = 120
+    velocity_gain: float = 0.3
+    icp_sigma_position: float = 0.0015
+    icp_sigma_rotation: float = 0.01
+    icp_inject: float = 0.05
+    icp_points: float = 30.0
+    icp_noise_floor: float = 0.001
+    icp_gate: float = 4.0
+    outline: bool = True
+    weak_ratio: float = 0.15
+    search_range: float = 0.008
+    outline_rays: int = 3000
+    outline_sigma: float = 0.001
+    refine: bool = True
+    refine_iterations: int = 8
+    refine_distance: float = 0.012
+    refine_coarse: float = 0.025
+    plane_margin: float = 0.003
+    plane_margin_per_m2: float = 0.0025
+    roi_stride: int = 2
+    refine_points: int = 2000
+    refine_tolerance: float = 2e-5
+    lost_fraction: float = 0.35
+    keep_match: float = 0.6
+    lost_frames: int = 3
+    max_speed: float = 0.5
+    verify_every: int = 3
+    probation_frames: int = 15
+    verify_score: float = 0.92
+    verify_frames: int = 3
+    verify_rays: int = 1500
+    confident_score: float = 0.97
+    recheck_every: int = 5
+    confirm_margin: float = 0.05
+    distinct_mm: float = 10.0
+    distinct_deg: float = 5.0
+    seed: int = 0
