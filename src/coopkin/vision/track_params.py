@@ -41,7 +41,14 @@ class TrackerParams:
     outline of the object's image (``outline_rays`` pixels; an offset beyond ``search_range`` [m] is
     not trusted), which adds ``outline_sigma`` [m] of information along it. A score in between and
     ``confident_score`` runs a global localization every ``recheck_every`` checks: a distinct pose
-    found "ok" with a higher score replaces the estimate (a look-alike that fits almost as well)."""
+    found "ok" with a higher score replaces the estimate (a look-alike that fits almost as well).
+    On the first frame after a start or a re-localization and every ``explain_every`` frames, the
+    fraction of the measured points near the estimate (at most ``explain_points``) that the model
+    explains there (:func:`coopkin.vision.verify.segment_explained`) is checked: below
+    ``min_explained`` the model's other distinct axis turns at the same place are refined
+    (:mod:`coopkin.vision.track_rivals`), and the one explaining the most replaces the estimate when
+    it explains at least ``min_explained`` and ``rival_gain`` more, and verifies above the rejection
+    threshold (a turned pose whose fit the depth image alone does not reject)."""
 
     particles: int = 200
     sigma_position: float = 0.001
@@ -85,4 +92,8 @@ class TrackerParams:
     confirm_margin: float = 0.05
     distinct_mm: float = 10.0
     distinct_deg: float = 5.0
+    explain_every: int = 10
+    explain_points: int = 400
+    min_explained: float = 0.975
+    rival_gain: float = 0.03
     seed: int = 0

@@ -32,6 +32,7 @@ from .model import ObjectModel, rotation_error_deg
 from .se3 import mean_rotation, so3_exp
 from .track_measure import FrameMeasurement
 from .track_params import TrackerParams
+from .track_rivals import Rival, RivalTurns, explained
 from .verified import VerifiedLocalizer
 from .verify import verify
 
@@ -71,6 +72,7 @@ class ParticleTracker:
         self.rng = np.random.default_rng(self.params.seed)
         self.measure = FrameMeasurement(model, self.params, self.rng)
         self.renderer = self.measure.renderer
+        self.rivals = RivalTurns(self.measure)
         self.R: np.ndarray | None = None
         self.p: np.ndarray | None = None
         self.velocity = np.zeros(3)
@@ -178,6 +180,13 @@ class ParticleTracker:
                 self.score = better.score
                 return TrackResult("relocalized", self.estimate.copy(), best_match, time.perf_counter() - t0,
                                    self.score)
+        if pr.explain_every > 0 and (self._frames - 1) % pr.explain_every == 0:
+            turned = self._turned(frame)
+            if turned is not None:
+                self.initialize(turned.T_camera_object, frame.t)
+                self.score = turned.score
+                return TrackResult("relocalized", self.estimate.copy(), best_match, time.perf_counter() - t0,
+                                   self.score)
         if self._wrong >= pr.verify_frames:
             # A pose the depth image keeps rejecting: a global localization near it decides. A
             # distinct pose replaces it; the same pose confirms it (something the verification
@@ -234,6 +243,18 @@ class ParticleTracker:
         if loc.status == "ok" and loc.score > v.score and self._distinct(loc.T_camera_object, self.estimate):
             return loc
         return None
+
+    def _turned(self, frame: DepthFrame) -> Rival | None:
+        """A turn of the model that explains the measured points near the estimate decisively
+        better than the estimate does (see :class:`TrackerParams`), or None."""
+        pr = self.params
+        e = explained(self.measure, frame, self.estimate, self.plane)
+        if e >= pr.min_explained:
+            return None
+        rival = self.rivals.best(frame, self.estimate, self.plane)
+        if rival is None or rival.explained < max(pr.min_explained, e + pr.rival_gain):
+            return None
+        return rival if rival.score >= self._reject_below else None
 
     def _find_plane(self, frame: DepthFrame) -> None:
         """Find the support plane in ``frame`` unless it is known."""
