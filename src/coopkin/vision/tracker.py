@@ -174,7 +174,7 @@ class ParticleTracker:
         self._frames += 1
         if pr.verify_every > 0 and (self._frames <= pr.probation_frames
                                     or self._frames % pr.verify_every == 0):
-            better = self._check(frame)
+            better = self._check(frame, best_match)
             if better is not None:
                 self.initialize(better.T_camera_object, frame.t, better.plane)
                 self.score = better.score
@@ -195,11 +195,7 @@ class ParticleTracker:
             self._last_seen = (T[:3, 3].copy(), frame.t)
             loc = self._relocalize(frame)
             if loc.status == "ok" and self._distinct(loc.T_camera_object, T):
-                # A pose out of reach since the last frame replaces one the model still matches
-                # only in the distance: it is a look-alike, not a correction (e.g. the object is
-                # going behind an occluder and its check scores drop).
-                near = np.linalg.norm(loc.T_camera_object[:3, 3] - T[:3, 3]) <= self._reach(0.0)
-                if near or best_match < pr.keep_match:
+                if self._may_replace(loc.T_camera_object, best_match):
                     self.initialize(loc.T_camera_object, frame.t, getattr(loc, "plane", None))
                     self.score = loc.score
                     return TrackResult("relocalized", self.estimate.copy(), best_match,
@@ -224,9 +220,18 @@ class ParticleTracker:
         dr = rotation_error_deg(a[:3, :3], b[:3, :3], self.model.symmetries)
         return dp > self.params.distinct_mm or dr > self.params.distinct_deg
 
-    def _check(self, frame: DepthFrame):
+    def _may_replace(self, T_new: np.ndarray, match: float) -> bool:
+        """Whether a pose found elsewhere may replace the estimate: within reach since the last
+        frame, or the model no longer matches at the estimate (fraction ``match`` below
+        ``keep_match``). A pose out of reach replacing one the model still matches is a look-alike,
+        not a correction (e.g. the object going behind an occluder, its check scores dropping)."""
+        near = np.linalg.norm(T_new[:3, 3] - self.estimate[:3, 3]) <= self._reach(0.0)
+        return bool(near or match < self.params.keep_match)
+
+    def _check(self, frame: DepthFrame, match: float):
         """Verify the estimate against the whole depth image (support plane found once); in doubt,
-        return a better global localization if there is one."""
+        return a better global localization if there is one that may replace it
+        (:meth:`_may_replace`; ``match``: the frame's match fraction)."""
         self._find_plane(frame)
         v = verify(self.renderer, frame.depth, frame.intrinsics, self.estimate, self.plane,
                    self.params.verify_rays)
@@ -240,7 +245,8 @@ class ParticleTracker:
         if self._doubt % pr.recheck_every:
             return None
         loc = self.localizer.localize(frame, use_pose=self.use_camera_pose)
-        if loc.status == "ok" and loc.score > v.score and self._distinct(loc.T_camera_object, self.estimate):
+        if (loc.status == "ok" and loc.score > v.score and self._distinct(loc.T_camera_object, self.estimate)
+                and self._may_replace(loc.T_camera_object, match)):
             return loc
         return None
 
