@@ -145,13 +145,15 @@ def render(kind: str, index: int, seconds: float, cache: Path | None = None) -> 
     }
 
 
-def track(seq: dict, particles: int) -> tuple[list, list[float], list[float]]:
+def track(seq: dict, particles: int, params: dict | None = None) -> tuple[list, list[float], list[float]]:
     """Poses (None when lost), per-frame CPU times [ms] (the process's, on the one core it is
     pinned to, so other jobs on a loaded machine do not count) and wall times [ms] of the tracker
-    from the wrong start, with a forced loss half way."""
+    (``params``: other :class:`TrackerParams` fields) from the wrong start, with a forced loss half
+    way."""
     model = seq["scene"].model()
     trk = ParticleTracker(
-        model, VerifiedLocalizer(model), TrackerParams(particles=particles, seed=seq["seed"])
+        model, VerifiedLocalizer(model), TrackerParams(**{**(params or {}), "particles": particles,
+                                                          "seed": seq["seed"]})
     )
     trk.initialize(seq["T_init"], 0.0)
     t_loss = seq["frames"][-1].t / 2
@@ -316,12 +318,18 @@ def main() -> None:
     ap.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS))
     ap.add_argument("--cache", type=Path, help="keep the rendered frames here (float32 .npy) for later runs")
     ap.add_argument("--out", type=Path, default=Path("bench_tracking.json"))
+    ap.add_argument("--params", default="{}", help="other TrackerParams fields as JSON, for every variant")
     a = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if a.sequences < 1 or a.seconds < 2 * SETTLE_S + 1 / FPS or min(a.particles) < 1:
         ap.error("need --sequences >= 1, --seconds >= 2 s and --particles >= 1")
     if a.pcl is not None and not a.pcl.is_file():
         ap.error(f"--pcl {a.pcl}: no such harness (build it with benchmarks/pcl_kld/setup.sh)")
+    try:
+        params = json.loads(a.params)
+        TrackerParams(**params)
+    except (ValueError, TypeError) as e:
+        ap.error(f"--params {a.params!r}: not TrackerParams fields as JSON ({e})")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
@@ -346,7 +354,7 @@ def main() -> None:
             seqs.append(info)
             events = (0.0, seq["frames"][-1].t / 2)
             for n in a.particles:
-                poses, ms, wall = track(seq, n)
+                poses, ms, wall = track(seq, n, params)
                 rows.append({
                     **info,
                     "variant": f"PF {n}" if n > 1 else "1 particle",
@@ -386,17 +394,18 @@ def main() -> None:
                         r["ms_median"],
                     )
             del seq
-            report = write_report(a.out, rows, seqs)
+            report = write_report(a.out, rows, seqs, params)
     print(tables(report["summary"]))
     if "pcl_ratio" in report:
         print("\nPCL KLD / particle filter:", json.dumps(report["pcl_ratio"]))
 
 
-def write_report(out: Path, rows: list[dict], seqs: list[dict]) -> dict:
+def write_report(out: Path, rows: list[dict], seqs: list[dict], params: dict) -> dict:
     """The summary so far (rewritten after every sequence, so a cut-short run keeps its results)."""
     summary = summarize(rows)
     report = {
         "machine": {"load_average": os.getloadavg(), "cores": os.cpu_count()},
+        "params": params,
         "sequences": seqs,
         "summary": summary,
         "rows": [{k: v for k, v in r.items() if k != "errors"} for r in rows],

@@ -76,7 +76,7 @@ class TrackerParams:
     plane_margin: float = 0.003
     plane_margin_per_m2: float = 0.0025
     roi_stride: int = 2
-    refine_points: int = 2000
+    refine_points: int = 1000
     refine_tolerance: float = 2e-5
     lost_fraction: float = 0.35
     keep_match: float = 0.6
