@@ -98,15 +98,18 @@ def test_a_rejected_pose_is_replaced_only_by_a_pose_within_reach(setup, offset_m
 def test_a_doubtful_pose_is_replaced_only_by_a_better_pose_within_reach(setup, offset_m, replaced):
     """Every check is in doubt (below ``confident_score``, above the rejection threshold), so a
     global localization is asked each time; its better-scoring pose 0.4 m away (a look-alike)
-    does not replace an estimate the model still matches, one 3 cm away does."""
+    does not replace an estimate the model still matches once past the probation frames, one 3 cm
+    away does."""
     scene, model, cam = setup
     T = scene.T_camera_object
     far = T @ make_transform(p=[offset_m, 0.0, 0.0])
     loc = AnsweringLocalizer(model, far)
     loc.answer = loc.answer._replace(score=1.01)  # above any verification score
-    trk = ParticleTracker(model, loc, TrackerParams(verify_score=0.0, confident_score=1.01, recheck_every=1))
+    # Past the probation frames (none here): within them a start may be on a look-alike anywhere.
+    trk = ParticleTracker(model, loc, TrackerParams(verify_score=0.0, confident_score=1.01, recheck_every=1,
+                                                    probation_frames=0))
     trk.initialize(T, 0.0)
-    results = [trk.update(cam.capture(k / 30)) for k in range(1, 6)]
+    results = [trk.update(cam.capture(k / 30)) for k in range(1, 8)]
     assert loc.calls >= 1
     jumped = any(r.status == "relocalized" and np.allclose(r.T_camera_object, far) for r in results)
     assert jumped == replaced

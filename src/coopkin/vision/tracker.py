@@ -230,8 +230,8 @@ class ParticleTracker:
 
     def _check(self, frame: DepthFrame, match: float):
         """Verify the estimate against the whole depth image (support plane found once); in doubt,
-        return a better global localization if there is one that may replace it
-        (:meth:`_may_replace`; ``match``: the frame's match fraction)."""
+        return a better global localization if there is one that may replace it (after the
+        probation frames, :meth:`_may_replace`; ``match``: the frame's match fraction)."""
         self._find_plane(frame)
         v = verify(self.renderer, frame.depth, frame.intrinsics, self.estimate, self.plane,
                    self.params.verify_rays)
@@ -245,8 +245,11 @@ class ParticleTracker:
         if self._doubt % pr.recheck_every:
             return None
         loc = self.localizer.localize(frame, use_pose=self.use_camera_pose)
+        # Within the probation frames the estimate is not yet confirmed (a start given from outside
+        # may be on a look-alike anywhere): any better pose replaces it.
+        anywhere = self._frames <= pr.probation_frames
         if (loc.status == "ok" and loc.score > v.score and self._distinct(loc.T_camera_object, self.estimate)
-                and self._may_replace(loc.T_camera_object, match)):
+                and (anywhere or self._may_replace(loc.T_camera_object, match))):
             return loc
         return None
 
