@@ -7,7 +7,7 @@ import pytest
 
 from coopkin.spatial import make_transform, rot_z
 from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, camera, judge, sample_scene
-from coopkin.vision.track_rivals import RivalTurns, explained
+from coopkin.vision.track_rivals import RivalTurns, explained, slid
 from coopkin.vision.tracker import ParticleTracker, TrackerParams
 from coopkin.vision.verified import VerifiedLocalizer
 from coopkin.vision.verify import verify
@@ -61,3 +61,19 @@ def test_the_right_pose_is_never_replaced_and_its_best_rival_explains_less(setup
     assert own >= 0.975 and rival.explained < own
     v = verify(trk.renderer, frame.depth, frame.intrinsics, trk.estimate, trk.plane, 1500)
     assert v.score >= 0.95
+
+
+def test_a_pose_slid_along_its_weak_translation_is_moved_back_by_the_verification(setup):
+    """The box's x is the translation the ICP leaves weak here (its +x end hidden, its -x face seen
+    at a grazing angle); 8 mm off along it, the verification prefers the pose moved back."""
+    scene, model, cam = setup
+    trk, _ = _track(setup, scene.T_camera_object, TrackerParams(), 2)
+    frame = cam.capture(3 / 30)
+    params = trk.params
+    assert trk._weak is not None and abs(trk._weak[0]) > 0.9
+    off = scene.T_camera_object @ make_transform(p=[-0.008, 0.0, 0.0])
+    v = verify(trk.renderer, frame.depth, frame.intrinsics, off, trk.plane, params.verify_rays)
+    best = slid(trk.measure, frame, off, np.array([1.0, 0.0, 0.0]), params.slide_offsets, trk.plane)
+    assert best.score >= v.score + params.slide_gain
+    assert _right(scene, model, best.T_camera_object)
+    assert np.linalg.norm(best.T_camera_object[:3, 3] - scene.T_camera_object[:3, 3]) < 0.002

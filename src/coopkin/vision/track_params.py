@@ -48,7 +48,11 @@ class TrackerParams:
     ``min_explained`` the model's other distinct axis turns at the same place are refined
     (:mod:`coopkin.vision.track_rivals`), and the one explaining the most replaces the estimate when
     it explains at least ``min_explained`` and ``rival_gain`` more, and verifies above the rejection
-    threshold (a turned pose whose fit the depth image alone does not reject)."""
+    threshold (a turned pose whose fit the depth image alone does not reject). A check that
+    rejects the estimate first tries it moved by each of ``slide_offsets`` [m] along the
+    translation the frame's ICP left weak (below ``weak_ratio``): the best, when it verifies
+    ``slide_gain`` higher, moves the estimate and the particles (a fit that slid along a face the
+    camera barely sees, its far end hidden)."""
 
     particles: int = 200
     sigma_position: float = 0.001
@@ -96,4 +100,6 @@ class TrackerParams:
     explain_points: int = 400
     min_explained: float = 0.975
     rival_gain: float = 0.03
+    slide_offsets: tuple[float, ...] = (-0.012, -0.008, -0.004, 0.004, 0.008, 0.012)
+    slide_gain: float = 0.03
     seed: int = 0

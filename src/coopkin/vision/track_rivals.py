@@ -35,6 +35,20 @@ def explained(measure: FrameMeasurement, frame: DepthFrame, T_camera_object: np.
     return segment_explained(measure.renderer, pts[::step], frame.intrinsics, T_camera_object, plane)
 
 
+def slid(measure: FrameMeasurement, frame: DepthFrame, T_camera_object: np.ndarray, u: np.ndarray,
+         offsets: tuple[float, ...], plane: np.ndarray | None) -> Rival:
+    """The pose moved by each of ``offsets`` [m] along the object-frame unit direction u (a
+    translation the ICP leaves weak) that verifies best against the whole depth image."""
+    best: Rival | None = None
+    for d in offsets:
+        T = T_camera_object.copy()
+        T[:3, 3] += d * (T[:3, :3] @ u)
+        v = verify(measure.renderer, frame.depth, frame.intrinsics, T, plane, measure.params.verify_rays)
+        if best is None or v.score > best.score:
+            best = Rival(T, float("nan"), v.score)
+    return best
+
+
 class RivalTurns:
     """The distinct axis turns of a model about its centre (the identity left out)."""
 

@@ -32,7 +32,7 @@ from .model import ObjectModel, rotation_error_deg
 from .se3 import mean_rotation, so3_exp
 from .track_measure import FrameMeasurement
 from .track_params import TrackerParams
-from .track_rivals import Rival, RivalTurns, explained
+from .track_rivals import Rival, RivalTurns, explained, slid
 from .verified import VerifiedLocalizer
 from .verify import verify
 
@@ -89,6 +89,7 @@ class ParticleTracker:
         self._wrong = 0
         self._reject_below = self.params.verify_score
         self._doubt = 0
+        self._weak: np.ndarray | None = None
 
     @property
     def lost(self) -> bool:
@@ -151,6 +152,8 @@ class ParticleTracker:
             T_prior[:3, :3] = rotvec_to_matrix(self.rate * dt) @ self.estimate[:3, :3]
             T_prior[:3, 3] = self.estimate[:3, 3] + self.velocity * dt
             T_meas, info = self.measure.refine(frame, T_prior, self.plane)
+            w, V = np.linalg.eigh(info[3:, 3:])
+            self._weak = V[:, 0] if w[0] < pr.weak_ratio * w[-1] else None
             if pr.outline:
                 T_meas, info = self.measure.outline_fix(frame, T_meas, info, self.plane)
             ll_icp = self.measure.inject(self.R, self.p, T_meas, info)
@@ -175,6 +178,7 @@ class ParticleTracker:
         if pr.verify_every > 0 and (self._frames <= pr.probation_frames
                                     or self._frames % pr.verify_every == 0):
             better = self._check(frame, best_match)
+            T = self.estimate  # a rejected estimate may have slid along its weak translation
             if better is not None:
                 self.initialize(better.T_camera_object, frame.t, better.plane)
                 self.score = better.score
@@ -235,8 +239,10 @@ class ParticleTracker:
         self._find_plane(frame)
         v = verify(self.renderer, frame.depth, frame.intrinsics, self.estimate, self.plane,
                    self.params.verify_rays)
-        self.score = v.score
         pr = self.params
+        if v.score < self._reject_below and self._weak is not None and pr.slide_offsets:
+            v = self._slide(frame, v)
+        self.score = v.score
         self._wrong = self._wrong + 1 if v.score < self._reject_below else 0
         if self._wrong or v.score >= pr.confident_score or not isinstance(self.localizer, VerifiedLocalizer):
             self._doubt = 0
@@ -252,6 +258,17 @@ class ParticleTracker:
                 and (anywhere or self._may_replace(loc.T_camera_object, match))):
             return loc
         return None
+
+    def _slide(self, frame: DepthFrame, v):
+        """A rejected estimate moved along the translation the ICP leaves weakest, when that
+        verifies better by ``slide_gain`` (the particles move with it); the verdict that stands."""
+        pr = self.params
+        best = slid(self.measure, frame, self.estimate, self._weak, pr.slide_offsets, self.plane)
+        if best.score < v.score + pr.slide_gain:
+            return v
+        self.p = self.p + (best.T_camera_object[:3, 3] - self.estimate[:3, 3])
+        self.estimate = best.T_camera_object
+        return v._replace(score=best.score)
 
     def _turned(self, frame: DepthFrame) -> Rival | None:
         """A turn of the model that explains the measured points near the estimate decisively
