@@ -124,6 +124,12 @@ class FrameMeasurement:
         m2 = np.einsum("ki,ij,kj->k", delta, info, delta)
         return np.logaddexp(-0.5 * m2, -0.5 * pr.icp_gate**2)
 
+    def weak_direction(self, info: np.ndarray) -> np.ndarray | None:
+        """The object-frame unit translation whose information (``info``: rotation vector,
+        translation) is below ``weak_ratio`` of the strongest, or None."""
+        lam, V = np.linalg.eigh(info[3:, 3:])
+        return V[:, 0] if lam[0] < self.params.weak_ratio * lam[-1] else None
+
     def outline_fix(self, frame: DepthFrame, T: np.ndarray, info: np.ndarray,
                     plane: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Along the translation whose information is below ``weak_ratio`` of the strongest, the
@@ -131,10 +137,9 @@ class FrameMeasurement:
         ``search_range`` [m]) and the measurement gains ``outline_sigma`` [m] of information along
         it (``info``: rotation vector, translation, object frame)."""
         pr = self.params
-        w, V = np.linalg.eigh(info[3:, 3:])
-        if w[0] >= pr.weak_ratio * w[-1]:
+        u = self.weak_direction(info)
+        if u is None:
             return T, info
-        u = V[:, 0]
         sigma, margin = self.depth_widths(T[2, 3])
         fix = outline_offset(self.renderer, self.grid, self.model.normals, self.model.points, frame.depth,
                              frame.intrinsics, T, u, 2.5 * sigma, margin, pr.outline_rays, plane,

@@ -152,8 +152,7 @@ class ParticleTracker:
             T_prior[:3, :3] = rotvec_to_matrix(self.rate * dt) @ self.estimate[:3, :3]
             T_prior[:3, 3] = self.estimate[:3, 3] + self.velocity * dt
             T_meas, info = self.measure.refine(frame, T_prior, self.plane)
-            w, V = np.linalg.eigh(info[3:, 3:])
-            self._weak = V[:, 0] if w[0] < pr.weak_ratio * w[-1] else None
+            self._weak = self.measure.weak_direction(info)
             if pr.outline:
                 T_meas, info = self.measure.outline_fix(frame, T_meas, info, self.plane)
             ll_icp = self.measure.inject(self.R, self.p, T_meas, info)
