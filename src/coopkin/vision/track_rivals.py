@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..spatial import make_transform
+from ..spatial import make_transform, rotvec_to_matrix
 from .camera import DepthFrame
 from .hypotheses import distinct_turns
 from .track_measure import FrameMeasurement
@@ -47,6 +47,28 @@ def slid(measure: FrameMeasurement, frame: DepthFrame, T_camera_object: np.ndarr
         if best is None or v.score > best.score:
             best = Rival(T, float("nan"), v.score)
     return best
+
+
+def settled(T_camera_object: np.ndarray, points: np.ndarray,
+            plane: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """The pose resting on the support ``plane`` (n, d): turned about the centre of the model's
+    ``points`` (object frame) so that its axis nearest the plane's normal is along it, then moved
+    along the normal until its lowest point touches the plane; with the tilt [rad] and the height
+    [m] of the lowest point above the plane (negative: below) that this removed."""
+    k = np.linalg.norm(plane[:3])
+    n, d = plane[:3] / k, plane[3] / k
+    R = T_camera_object[:3, :3]
+    i = int(np.argmax(np.abs(R.T @ n)))
+    a = R[:, i] * np.sign(R[:, i] @ n)
+    axis = np.cross(a, n)
+    s = min(float(np.linalg.norm(axis)), 1.0)
+    tilt = float(np.arcsin(s))
+    A = rotvec_to_matrix(axis / s * tilt) if s > 1e-12 else np.eye(3)
+    c = R @ points.mean(axis=0) + T_camera_object[:3, 3]
+    T = make_transform(A @ R, A @ (T_camera_object[:3, 3] - c) + c)
+    height = float(((points @ T[:3, :3].T + T[:3, 3]) @ n + d).min())
+    T[:3, 3] -= height * n
+    return T, tilt, height
 
 
 class RivalTurns:

@@ -32,7 +32,7 @@ from .model import ObjectModel, rotation_error_deg
 from .se3 import mean_rotation, so3_exp
 from .track_measure import FrameMeasurement
 from .track_params import TrackerParams
-from .track_rivals import Rival, RivalTurns, explained, slid
+from .track_rivals import Rival, RivalTurns, explained, settled, slid
 from .verified import VerifiedLocalizer
 from .verify import verify
 
@@ -90,6 +90,7 @@ class ParticleTracker:
         self._reject_below = self.params.verify_score
         self._doubt = 0
         self._weak: np.ndarray | None = None
+        self._resting = False
 
     @property
     def lost(self) -> bool:
@@ -110,6 +111,7 @@ class ParticleTracker:
         self._wrong = 0
         self._reject_below = self.params.verify_score
         self._frames = 0
+        self._resting = False
         if plane is not None:
             self.plane = np.asarray(plane, dtype=float)
 
@@ -155,6 +157,10 @@ class ParticleTracker:
             self._weak = self.measure.weak_direction(info)
             if pr.outline:
                 T_meas, info = self.measure.outline_fix(frame, T_meas, info, self.plane)
+            if self._resting:
+                T_rest, tilt, height = settled(T_meas, self.model.points, self.plane)
+                if self._may_rest(tilt, height):
+                    T_meas = T_rest
             ll_icp = self.measure.inject(self.R, self.p, T_meas, info)
         ll, match = self.measure.log_likelihood(frame, self.R, self.p, pts)
         ll = ll + ll_icp
@@ -170,6 +176,8 @@ class ParticleTracker:
             a = pr.velocity_gain
             self.velocity = (1 - a) * self.velocity + a * (T[:3, 3] - self.estimate[:3, 3]) / dt
             self.rate = (1 - a) * self.rate + a * matrix_to_rotvec(T[:3, :3] @ self.estimate[:3, :3].T) / dt
+        if self._resting:
+            T = self._rest(T)
         self.estimate = T
         self._last_t = frame.t
         self._bad = self._bad + 1 if best_match < pr.lost_fraction else 0
@@ -190,6 +198,8 @@ class ParticleTracker:
                 self.score = turned.score
                 return TrackResult("relocalized", self.estimate.copy(), best_match, time.perf_counter() - t0,
                                    self.score)
+        if pr.settle_every > 0 and self.plane is not None and self._frames % pr.settle_every == 0:
+            T = self._settle(frame)
         if self._wrong >= pr.verify_frames:
             # A pose the depth image keeps rejecting: a global localization near it decides. A
             # distinct pose replaces it; the same pose confirms it (something the verification
@@ -268,6 +278,40 @@ class ParticleTracker:
         self.p = self.p + (best.T_camera_object[:3, 3] - self.estimate[:3, 3])
         self.estimate = best.T_camera_object
         return v._replace(score=best.score)
+
+    def _settle(self, frame: DepthFrame) -> np.ndarray:
+        """The estimate set resting on the support plane (:func:`settled`), the particles with it,
+        when it is near resting (:meth:`_may_rest`) and the resting pose verifies at least as well
+        with ``settle_rays`` pixels; the frames up to the next check rest too. The estimate that
+        stands."""
+        pr = self.params
+        T, tilt, height = settled(self.estimate, self.model.points, self.plane)
+        self._resting = False
+        if not self._may_rest(tilt, height):
+            return self.estimate
+
+        def score(X: np.ndarray) -> float:
+            return verify(self.renderer, frame.depth, frame.intrinsics, X, self.plane, pr.settle_rays).score
+        if score(T) < score(self.estimate):
+            return self.estimate
+        self._resting = True
+        self.estimate = self._rest(self.estimate)
+        return self.estimate
+
+    def _rest(self, T: np.ndarray) -> np.ndarray:
+        """The pose T set resting on the support plane, the particles moved with it, when it is
+        near resting there (:meth:`_may_rest`); T itself otherwise."""
+        T_rest, tilt, height = settled(T, self.model.points, self.plane)
+        if not self._may_rest(tilt, height):
+            return T
+        D = T_rest @ np.linalg.inv(T)
+        self.R = D[:3, :3] @ self.R
+        self.p = self.p @ D[:3, :3].T + D[:3, 3]
+        return T_rest
+
+    def _may_rest(self, tilt: float, height: float) -> bool:
+        """Whether a pose ``tilt`` [rad] and ``height`` [m] from resting on the plane is near it."""
+        return bool(np.degrees(tilt) <= self.params.settle_deg and abs(height) <= self.params.settle_height)
 
     def _turned(self, frame: DepthFrame) -> Rival | None:
         """A turn of the model that explains the measured points near the estimate decisively
