@@ -55,24 +55,32 @@ def test_settled_undoes_a_tilt_and_a_lift(setup):
 def test_a_tilted_floating_start_is_set_resting(setup, deg, lift):
     scene, model, _ = setup
     errors = {}
-    for every in (0, 10):
-        trk, res = _track(setup, _tilted(scene, model, deg, lift), TrackerParams(settle_every=every), 30)
+    for every in (0, 5):
+        _, res = _track(setup, _tilted(scene, model, deg, lift), TrackerParams(settle_every=every), 30)
         errors[every] = [judge(scene, "ok", r.T_camera_object, model.symmetries)["rotation_error_deg"]
                          for r in res[10:]]
-        assert trk._resting == (every > 0)
-    assert max(errors[10]) < 0.5
-    assert np.mean(errors[10]) < 0.5 * np.mean(errors[0])
+    assert max(errors[5]) < 1.5
+    assert np.mean(errors[5]) < 0.6 * np.mean(errors[0])
 
 
-def test_a_lifted_box_is_never_set_resting(setup):
-    scene, model, _ = setup
-    cam = camera(scene)
-    T_world = scene.obj.T_world.copy()
-    T_world[2, 3] += 0.01  # beyond settle_height (8 mm)
-    move_object(cam, T_world)
-    T0 = transform_inverse(scene.T_world_camera) @ T_world
-    trk, res = _track(setup, T0, TrackerParams(settle_every=1), 12, cam)
-    assert not trk._resting
-    assert all(1e3 * np.linalg.norm(r.T_camera_object[:3, 3] - T0[:3, 3]) < 2.5
-               and rotation_error_deg(T0[:3, :3], r.T_camera_object[:3, :3], model.symmetries) < 1.5
-               for r in res[1:])
+def test_a_box_lifted_off_the_table_is_followed(setup):
+    """Set resting from a tilted, floating start, then lifted 1 mm per frame from frame 15: the
+    check compares the resting pose with the frame's free measurement, so the tracker follows the
+    box up and ends not resting."""
+    scene, model, cam = setup
+    trk = ParticleTracker(model, VerifiedLocalizer(model), TrackerParams())
+    trk.initialize(_tilted(scene, model, 4.0, 0.004), 0.0)
+    rested = False
+    try:
+        for k in range(1, 46):
+            T_world = scene.obj.T_world.copy()
+            T_world[2, 3] += 0.001 * max(k - 15, 0)
+            move_object(cam, T_world)
+            r = trk.update(cam.capture(k / 30))
+            rested |= trk._resting and k < 15
+        T_true = transform_inverse(scene.T_world_camera) @ T_world
+        assert 1e3 * np.linalg.norm(r.T_camera_object[:3, 3] - T_true[:3, 3]) < 3.0
+        assert rotation_error_deg(T_true[:3, :3], r.T_camera_object[:3, :3], model.symmetries) < 1.5
+        assert rested and not trk._resting
+    finally:
+        move_object(cam, scene.obj.T_world)

@@ -54,12 +54,13 @@ class TrackerParams:
     ``slide_gain`` higher, moves the estimate and the particles (a fit that slid along a face the
     camera barely sees, its far end hidden). Every ``settle_every`` frames, once the support plane
     is known, the estimate set resting on it (:func:`coopkin.vision.track_rivals.settled`) is
-    verified against the estimate with ``settle_rays`` pixels (finer than ``verify_rays``; the cost
-    is spread over the frames between): when it verifies at least as well, the estimate and the
-    particles are set resting, and so are the ICP measurement and the estimate of every frame up to
-    the next such check (a tilt and a lift the ICP keeps where an occluder hides the faces that would
-    correct them, which the finer verification sees). A pose more than ``settle_deg`` of tilt or
-    ``settle_height`` [m] of height from resting (a lifted object) is never set resting."""
+    verified against the frame's ICP measurement (not set resting) with ``settle_rays`` pixels
+    (finer than ``verify_rays``; the cost is spread over the frames between): when it verifies at
+    least as well, the estimate and the particles are set resting, and so are the ICP measurement
+    and the estimate of every frame up to the next such check (a tilt and a lift the ICP keeps
+    where an occluder hides the faces that would correct them, which the finer verification sees).
+    A pose more than ``settle_deg`` of tilt or ``settle_height`` [m] of height from resting (a
+    lifted object) is never set resting."""
 
     particles: int = 200
     sigma_position: float = 0.001
@@ -109,7 +110,7 @@ class TrackerParams:
     rival_gain: float = 0.03
     slide_offsets: tuple[float, ...] = (-0.012, -0.008, -0.004, 0.004, 0.008, 0.012)
     slide_gain: float = 0.03
-    settle_every: int = 10
+    settle_every: int = 5
     settle_deg: float = 8.0
     settle_height: float = 0.008
     settle_rays: int = 20000

@@ -91,6 +91,7 @@ class ParticleTracker:
         self._doubt = 0
         self._weak: np.ndarray | None = None
         self._resting = False
+        self._measured: np.ndarray | None = None
 
     @property
     def lost(self) -> bool:
@@ -112,6 +113,7 @@ class ParticleTracker:
         self._reject_below = self.params.verify_score
         self._frames = 0
         self._resting = False
+        self._measured: np.ndarray | None = None
         if plane is not None:
             self.plane = np.asarray(plane, dtype=float)
 
@@ -157,6 +159,7 @@ class ParticleTracker:
             self._weak = self.measure.weak_direction(info)
             if pr.outline:
                 T_meas, info = self.measure.outline_fix(frame, T_meas, info, self.plane)
+            self._measured = T_meas
             if self._resting:
                 T_rest, tilt, height = settled(T_meas, self.model.points, self.plane)
                 if self._may_rest(tilt, height):
@@ -282,8 +285,9 @@ class ParticleTracker:
     def _settle(self, frame: DepthFrame) -> np.ndarray:
         """The estimate set resting on the support plane (:func:`settled`), the particles with it,
         when it is near resting (:meth:`_may_rest`) and the resting pose verifies at least as well
-        with ``settle_rays`` pixels; the frames up to the next check rest too. The estimate that
-        stands."""
+        with ``settle_rays`` pixels as the frame's free measurement (ICP and outline, not set
+        resting: a box being lifted ends the resting); the frames up to the next check rest too.
+        The estimate that stands."""
         pr = self.params
         T, tilt, height = settled(self.estimate, self.model.points, self.plane)
         self._resting = False
@@ -292,7 +296,8 @@ class ParticleTracker:
 
         def score(X: np.ndarray) -> float:
             return verify(self.renderer, frame.depth, frame.intrinsics, X, self.plane, pr.settle_rays).score
-        if score(T) < score(self.estimate):
+        free = self.estimate if self._measured is None else self._measured
+        if score(T) < score(free):
             return self.estimate
         self._resting = True
         self.estimate = self._rest(self.estimate)
