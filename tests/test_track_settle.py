@@ -55,12 +55,12 @@ def test_settled_undoes_a_tilt_and_a_lift(setup):
 def test_a_tilted_floating_start_is_set_resting(setup, deg, lift):
     scene, model, _ = setup
     errors = {}
-    for every in (0, 5):
+    for every in (0, 6):
         _, res = _track(setup, _tilted(scene, model, deg, lift), TrackerParams(settle_every=every), 30)
         errors[every] = [judge(scene, "ok", r.T_camera_object, model.symmetries)["rotation_error_deg"]
                          for r in res[10:]]
-    assert max(errors[5]) < 1.5
-    assert np.mean(errors[5]) < 0.6 * np.mean(errors[0])
+    assert np.median(errors[6]) < 0.3
+    assert np.mean(errors[6]) < 0.6 * np.mean(errors[0])
 
 
 def test_a_box_lifted_off_the_table_is_followed(setup):

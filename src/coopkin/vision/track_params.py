@@ -110,7 +110,7 @@ class TrackerParams:
     rival_gain: float = 0.03
     slide_offsets: tuple[float, ...] = (-0.012, -0.008, -0.004, 0.004, 0.008, 0.012)
     slide_gain: float = 0.03
-    settle_every: int = 5
+    settle_every: int = 6
     settle_deg: float = 8.0
     settle_height: float = 0.008
     settle_rays: int = 20000
