@@ -93,3 +93,14 @@ def test_the_compiled_period_stops_every_arm_on_a_fault(inject, words):
     assert all(w in compiled.stopped for w in words), compiled.stopped
     _same_logs(compiled, python)
     assert _still(world, team)
+
+
+def test_a_jittered_pipes_delays_drawn_at_once_are_the_ones_drawn_one_by_one():
+    from coopkin.robots.latency import CommandPipe
+
+    lat = LatencyModel(delay_cycles=3, jitter_cycles=2, seed=7)
+    one, many = CommandPipe(lat, 0.008, 6, "arm1"), CommandPipe(lat, 0.008, 6, "arm1")
+    singles = [one.draw_delay() for _ in range(257)]
+    batches = np.concatenate([many.draw_delays(n) for n in (1, 0, 100, 37, 119)])
+    assert singles == batches.tolist() and len(set(singles)) == 3
+    assert one._rng.bit_generator.state == many._rng.bit_generator.state

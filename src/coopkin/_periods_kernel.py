@@ -19,11 +19,13 @@ from .sim.truth import record_row
 
 #: Status of a stretch whose last physics step left a non-finite state (its rows are written).
 NONFINITE_STATE = 100
+#: Status of a stretch that ended at the period after which the support had taken the object.
+TOUCHDOWN = 101
 
 
 @njit(cache=True)
 def periods(mode, k0, t, dt, s, ds, T_ref, twist, T_now, delays, jit_delay, m, d, offsets, substeps, args,
-            truth_n, truth_args):  # pragma: no cover - compiled
+            truth_n, truth_args, guard, load):  # pragma: no cover - compiled
     """Periods ``k0``, ``k0 + 1``... of a phase under the law ``mode``, one per row of the references
     (``s``, ``ds`` (n, M) standoffs [m] and rates, ``T_ref`` (n, 4, 4) and ``twist`` (n, 6) the
     reference ahead, ``T_now`` (n, 4, 4) the current one), from time ``t`` [s] by ``dt``; ``delays``
@@ -31,8 +33,12 @@ def periods(mode, k0, t, dt, s, ds, T_ref, twist, T_now, delays, jit_delay, m, d
     argument; no rows: no jittered arm); ``m``,
     ``d``: the mjModel's and mjData's addresses, ``offsets`` :func:`coopkin.sim.native.layout`,
     ``args`` the period's arguments after the contacts, ``truth_n`` the truth's next row and
-    ``truth_args`` its arguments after the contacts. Stops at the first period that sends no
-    command. Returns (periods done, the status code: OK when every row ran, t after them)."""
+    ``truth_args`` its arguments after the contacts. ``guard`` (3,): the touchdown guard of the
+    place phase, as :meth:`coopkin.guards.TouchdownDetector.update` (threshold [N] on the carried
+    load ``load[0]`` that each period computes, periods needed in a row (0: no guard), periods in a
+    row so far, updated). Stops at the first period that sends no command, or after the one at which
+    the guard fires (TOUCHDOWN). Returns (periods done, the status code: OK when every row ran, t
+    after them)."""
     done = 0
     for j in range(s.shape[0]):
         if delays.shape[0]:
@@ -46,6 +52,10 @@ def periods(mode, k0, t, dt, s, ds, T_ref, twist, T_now, delays, jit_delay, m, d
         if not record_row(truth_n + j, *contacts(d, offsets), *truth_args):
             return done, NONFINITE_STATE, t
         t += dt
+        if guard[1] > 0:
+            guard[2] = guard[2] + 1 if load[0] < guard[0] else 0
+            if guard[2] >= guard[1]:
+                return done, TOUCHDOWN, t
     return done, OK, t
 
 

@@ -23,6 +23,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from . import _period_kernel as kernel
+from ._periods_kernel import TOUCHDOWN
 from .carry_log import CarryLog
 from .carry_loop import compiled_period
 from .errors import CoopkinError, SafetyStop, UnreachableError
@@ -229,19 +230,21 @@ class CarryRunner:
         return kernel.OK
 
     def _periods(self, mode: int, k0: int, phase: str, s: np.ndarray, ds: np.ndarray, T: np.ndarray,
-                 twist: np.ndarray, T_now: np.ndarray, total: int = 0) -> tuple[int, int]:
+                 twist: np.ndarray, T_now: np.ndarray, total: int = 0, guard: np.ndarray | None = None
+                 ) -> tuple[int, int]:
         """Periods ``k0``, ``k0 + 1``... of ``phase``, one per row of the references (as
         :meth:`_period`: ``s``, ``ds`` (n, M), ``T``, ``T_now`` (n, 4, 4), ``twist`` (n, 6)), in
         stretches of at most ``STRETCH`` periods (the deadline is checked and, with ``total`` the
-        phase's periods, the progress told between them). Returns (periods done, the code of the
-        last: OK when every row ran)."""
+        phase's periods, the progress told between them; ``guard``: a compiled run's touchdown guard,
+        :func:`coopkin._periods_kernel.periods`). Returns (periods done, the code of the last: OK when
+        every row ran)."""
         done = 0
         while done < s.shape[0]:
             end = min(s.shape[0], done + STRETCH)
             if self._compiled is not None:
                 self._check_deadline()
                 ran, code = self._compiled.run(mode, k0 + done, s[done:end], ds[done:end], T[done:end],
-                                               twist[done:end], T_now[done:end], phase)
+                                               twist[done:end], T_now[done:end], phase, guard)
                 done += ran
                 if code == kernel.LOST:
                     self._contact_lost(int(self._compiled.status[1]), phase, self._compiled.monitor.last)
@@ -344,7 +347,6 @@ class CarryRunner:
         last) ends once the support has taken the object. Returns the object pose it ends at."""
         p, dt, n = self.params, self.team.period, len(self.team.members)
         self._lost[:] = 0
-        zeros = np.zeros(n)
         guard = self.wrenches is not None
         for i, (name, traj) in enumerate(obj_phases):
             self.log.phases[name] = self.t
@@ -357,25 +359,47 @@ class CarryRunner:
                 self._periods(kernel.HOLD, 0, name, np.zeros((N, n)), np.zeros((N, n)), poses[j], twists[j],
                               poses, total=N)
                 continue
-            for k in range(N):
-                self._period(kernel.HOLD, k, name, zeros, zeros, poses[j[k]], twists[j[k]], poses[k])
-                if touchdown.update(self._carried_load()):
-                    return self._held_pose(poses[k])
-                if self.progress and k % 100 == 0:
-                    self.progress(name, k / N)
+            k = self._until_touchdown(name, poses[j], twists[j], poses, touchdown, N)
+            if k is not None:
+                return self._held_pose(poses[k])
         end = obj_phases[-1][1].at(obj_phases[-1][1].duration)
         T_end = make_transform(end.R, end.p)
         if not guard:
             return T_end
         v = np.array([0.0, 0.0, -p.search_speed, 0.0, 0.0, 0.0])
-        for k in range(int(np.ceil(p.place_search / (p.search_speed * dt)))):
-            T = make_transform(end.R, end.p + v[:3] * (k + 1) * dt)
-            self._period(kernel.HOLD, k, obj_phases[-1][0], zeros, zeros, T, v, T)
-            if touchdown.update(self._carried_load()):
-                return self._held_pose(T)
+        K = int(np.ceil(p.place_search / (p.search_speed * dt)))  # lower on, period by period
+        T = np.ascontiguousarray(np.broadcast_to(T_end, (K, 4, 4)))
+        T[:, :3, 3] = end.p + v[:3] * np.arange(1, K + 1)[:, None] * dt
+        k = self._until_touchdown(obj_phases[-1][0], T, np.tile(v, (K, 1)), T, touchdown)
+        if k is not None:
+            return self._held_pose(T[k])
         raise GraspError(f"the support was not found within {1e3 * p.place_search:.0f} mm below the "
                          f"planned place pose (the pads still carry {self._carried_load():.2f} N): "
                          "both arms stopped")
+
+    def _until_touchdown(self, phase: str, T: np.ndarray, twist: np.ndarray, T_now: np.ndarray,
+                         touchdown: TouchdownDetector, total: int = 0) -> int | None:
+        """Periods of the place ``phase`` (references as :meth:`_periods`, ``total``: periods told
+        to the progress) until the support has taken the object (``touchdown``, fed every period's
+        carried load); returns the row after which it had, or None. Once the detector knows its
+        reference load a compiled run goes on in stretches that the same test ends in the kernel."""
+        zeros, k = np.zeros(len(self.team.members)), 0
+        while k < T.shape[0]:
+            threshold = touchdown.threshold
+            if self._compiled is not None and threshold is not None:
+                guard = np.array([threshold, touchdown.periods, touchdown.below], dtype=float)
+                rows = np.zeros((T.shape[0] - k, len(zeros)))
+                done, code = self._periods(kernel.HOLD, k, phase, rows, rows, T[k:], twist[k:], T_now[k:],
+                                           total, guard)
+                touchdown.below = int(guard[2])
+                return k + done - 1 if code == TOUCHDOWN else None
+            self._period(kernel.HOLD, k, phase, zeros, zeros, T[k], twist[k], T_now[k])
+            if touchdown.update(self._carried_load()):
+                return k
+            if self.progress and total and k % 100 == 0:
+                self.progress(phase, k / total)
+            k += 1
+        return None
 
     def _held_pose(self, T_ref: np.ndarray) -> np.ndarray:
         """Where the arms hold the object now (their measured object pose, else the reference)."""

@@ -85,6 +85,7 @@ class CompiledPeriod:
         P = max(r._pipe.arrival.shape[0] for r in robots)
         self.jittered = [i for i, r in enumerate(robots) if r._pipe.jitter]
         self.offsets = native.layout()
+        self._no_guard = np.zeros(3)
         self._drawn = False
         self.jit = (np.full(M, -1, dtype=np.int64), np.zeros((M, P), dtype=np.int64),
                     np.zeros((M, P), dtype=np.int64), np.zeros((M, P, 6)), np.zeros((M, 3), dtype=np.int64),
@@ -163,25 +164,27 @@ class CompiledPeriod:
             self.status)
 
     def run(self, mode: int, k0: int, s: np.ndarray, ds: np.ndarray, T_ref: np.ndarray, twist: np.ndarray,
-            T_now: np.ndarray, phase: str) -> tuple[int, int]:
+            T_now: np.ndarray, phase: str, guard: np.ndarray | None = None) -> tuple[int, int]:
         """Periods ``k0``, ``k0 + 1``... of ``phase``, one per row of the references (``s``, ``ds``
         (n, M), ``T_ref`` (n, 4, 4), ``twist`` (n, 6), ``T_now`` (n, 4, 4), C-contiguous), each the
         compiled control (sensing to the log row) then the physics, in as few compiled calls as the
-        buffers allow (one period per call where an arm's delay is jittered: its draws are Python's).
+        buffers allow (the jittered arms' delays drawn in Python before each call); ``guard``: the
+        place phase's touchdown guard (see :func:`coopkin._periods_kernel.periods`, updated).
         Returns (periods done, code): OK when every row ran, SETTLED (the squeeze settled) or LOST
-        (contact lost, ``status[1]`` names the arm) at the period that sent nothing; raises the
-        Python path's error otherwise."""
+        (contact lost, ``status[1]`` names the arm) at the period that sent nothing, TOUCHDOWN after
+        the period at which the guard fired; raises the Python path's error otherwise."""
         done, n = 0, s.shape[0]
+        guard = self._no_guard if guard is None else guard
         while done < n:
             ran, code = self._stretch(mode, k0 + done, s[done:], ds[done:], T_ref[done:], twist[done:],
-                                      T_now[done:], phase)
+                                      T_now[done:], phase, guard)
             done += ran
             if code != OK:
                 return done, code
         return done, OK
 
     def _stretch(self, mode: int, k0: int, s: np.ndarray, ds: np.ndarray, T_ref: np.ndarray,
-                 twist: np.ndarray, T_now: np.ndarray, phase: str) -> tuple[int, int]:
+                 twist: np.ndarray, T_now: np.ndarray, phase: str, guard: np.ndarray) -> tuple[int, int]:
         """As many of the rows as the sensors' drawn noise and the logs' room allow, in one call."""
         runner, log, sen, truth = self.runner, self.runner.log, self.sensors, self.runner.truth
         if sen.counters[3] >= sen.noise.shape[0]:
@@ -198,16 +201,16 @@ class CompiledPeriod:
             done, code, t = kernel_loop.periods(
                 mode, k0, runner.t, self.team.period, s[:n], ds[:n], T_ref[:n], twist[:n], T_now[:n], delays,
                 self.jit[0], self.m._address, self.d._address, self.offsets, self.world.substeps, self._args,
-                truth.n, truth._args)
+                truth.n, truth._args, guard, self.w_load)
         except np.linalg.LinAlgError:  # as CooperativeController.step
             self._account(int(self.status[3]) - n0, phase, None)
             self.team.stop()
             raise SafetyStop("cooperative task Jacobian is singular: raise lambda0 or w0") from None
-        self._drawn_for(done, code not in (OK, kernel_loop.NONFINITE_STATE))
+        self._drawn_for(done, code not in (OK, kernel_loop.NONFINITE_STATE, kernel_loop.TOUCHDOWN))
         self._account(done, phase, t)
         if code == kernel_loop.NONFINITE_STATE:
             raise FloatingPointError("MuJoCo state became non-finite")
-        if code in (OK, SETTLED, LOST):  # the runner's own outcomes
+        if code in (OK, SETTLED, LOST, kernel_loop.TOUCHDOWN):  # the runner's own outcomes
             return done, code
         self.raise_for(code)
         return done, code
@@ -236,12 +239,12 @@ class CompiledPeriod:
         pipes = [self.robots[i]._pipe for i in self.jittered]
         self._rng_states = [pipe._rng.bit_generator.state for pipe in pipes]
         delays = np.full((n, len(self.robots)), -1, dtype=np.int64)
+        first = int(self._drawn)
         if self._drawn:  # the period that sent nothing keeps its draws
             delays[0] = self.jit[0]
-        for j in range(int(self._drawn), n):
-            for i, pipe in zip(self.jittered, pipes, strict=True):
-                delays[j, i] = pipe.draw_delay()
-        self._rng_states_drawn = int(self._drawn)
+        for i, pipe in zip(self.jittered, pipes, strict=True):
+            delays[first:, i] = pipe.draw_delays(n - first)
+        self._rng_states_drawn, self._delays = first, delays
         return delays
 
     def _drawn_for(self, done: int, stopped: bool) -> None:
@@ -250,13 +253,14 @@ class CompiledPeriod:
         for the next)."""
         if not self.jittered:
             return
-        periods = done + stopped
-        pipes = [self.robots[i]._pipe for i in self.jittered]
-        for pipe, state in zip(pipes, self._rng_states, strict=True):
-            pipe._rng.bit_generator.state = state
-        for _ in range(self._rng_states_drawn, periods):
-            for i, pipe in zip(self.jittered, pipes, strict=True):
-                self.jit[0][i] = pipe.draw_delay()
+        periods, first, delays = done + stopped, self._rng_states_drawn, self._delays
+        if periods < delays.shape[0]:  # fewer periods than drawn for: draw again as far as they went
+            pipes = [self.robots[i]._pipe for i in self.jittered]
+            for pipe, state in zip(pipes, self._rng_states, strict=True):
+                pipe._rng.bit_generator.state = state
+                pipe.draw_delays(max(0, periods - first))
+        if periods > first:
+            self.jit[0][self.jittered] = delays[periods - 1, self.jittered]
         self._drawn = stopped
 
     def raise_for(self, code: int) -> None:

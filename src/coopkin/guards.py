@@ -34,18 +34,25 @@ class TouchdownDetector:
                               f"{fraction}, {reference}, {periods}")
         self.fraction, self.reference, self.periods = float(fraction), int(reference), int(periods)
         self._loads: list[float] = []
-        self._below = 0
+        #: Samples in a row below :attr:`threshold` so far.
+        self.below = 0
 
     @property
     def reference_load(self) -> float | None:
         """The load [N] carried before the support took it (None until measured)."""
         return float(np.mean(self._loads)) if len(self._loads) >= self.reference else None
 
+    @property
+    def threshold(self) -> float | None:
+        """The load [N] a sample must stay below to count (None until the reference is measured)."""
+        ref = self.reference_load
+        return None if ref is None else self.fraction * ref
+
     def update(self, load: float) -> bool:
         """Feed this period's carried load [N]; True once the support has taken the object."""
-        ref = self.reference_load
-        if ref is None:
+        threshold = self.threshold
+        if threshold is None:
             self._loads.append(float(load))
             return False
-        self._below = self._below + 1 if load < self.fraction * ref else 0
-        return self._below >= self.periods
+        self.below = self.below + 1 if load < threshold else 0
+        return self.below >= self.periods

@@ -67,8 +67,14 @@ class CommandPipe:
 
     def draw_delay(self) -> int:
         """This period's transport delay [periods] of a jittered pipe."""
+        return int(self.draw_delays(1)[0])
+
+    def draw_delays(self, n: int) -> np.ndarray:
+        """The transport delays [periods] of the next ``n`` periods of a jittered pipe, in one draw:
+        the same values, and the generator left in the same state, as ``n`` calls of
+        :meth:`draw_delay` (numpy's bounded integers come from the same stream either way)."""
         lat = self.latency
-        return int(self._rng.integers(max(0, lat.delay_cycles - lat.jitter_cycles), lat.delay_cycles + 1))
+        return self._rng.integers(max(0, lat.delay_cycles - lat.jitter_cycles), lat.delay_cycles + 1, size=n)
 
     def _jittered(self, cmd: np.ndarray) -> np.ndarray:
         jitter_transport(cmd, self.draw_delay(), self.arrival, self.sent, self.cmds, self.jitter_state,
