@@ -45,3 +45,18 @@ def test_each_failure_names_time_and_cause(model):
     t, poses = _line(model, -0.15)
     with pytest.raises(WorkspaceError, match=r"manipulability 0\.\d{4} < 0.5"):
         pose_path(model, t, poses, q0, w_min=0.5)
+
+
+def test_a_repeated_walk_is_a_copy_of_the_first_and_any_changed_input_walks_again(model):
+    q0 = start_configuration(model)
+    t, poses = _line(model, -0.15)
+    first = pose_path(model, t, poses, q0)
+    reference = first.copy()
+    first[:] = 0.0  # the caller's array, not the cache's
+    np.testing.assert_array_equal(pose_path(model, t, poses, q0), reference)
+    with pytest.raises(WorkspaceError, match="needs joint"):
+        pose_path(model, t, poses, q0, speed_margin=0.01)
+    far = poses.copy()
+    far[-1, 0, 3] -= 2.0
+    with pytest.raises(WorkspaceError, match="leaves the workspace"):
+        pose_path(model, t, far, q0)

@@ -3,6 +3,9 @@ IK branch, away from singularities, inside the joint position limits and within 
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+
 import numpy as np
 
 from .errors import ConfigError, WorkspaceError
@@ -15,6 +18,31 @@ def joint_path(model: ArmModel, traj: SampledTrajectory, q0: np.ndarray, *, w_mi
                speed_margin: float = 1.0, label: str = "") -> np.ndarray:
     """The joint path (N, 6) that follows ``traj`` continuously from ``q0``; see :func:`pose_path`."""
     return pose_path(model, traj.t, traj.poses(), q0, w_min=w_min, speed_margin=speed_margin, label=label)
+
+
+#: Walks made in this process, by a digest of every input of the (pure) walk: a Monte Carlo worker
+#: checks the same nominal plan before each of its trials. The newest few are kept.
+_WALKS: OrderedDict[bytes, tuple] = OrderedDict()
+WALKS_KEPT = 8
+
+
+def _walk(*inputs) -> tuple[tuple[int, int, int, float], np.ndarray]:
+    """:func:`follow_path` on ``inputs`` (its arguments but ``out``): (status, k, j, value) and the
+    joint path, from the cache when every input is equal to the byte."""
+    h = hashlib.blake2b(digest_size=20)
+    for x in inputs:
+        x = np.ascontiguousarray(x)
+        h.update(f"{x.dtype}{x.shape}".encode())
+        h.update(x.tobytes())
+    key = h.digest()
+    if key not in _WALKS:
+        out = np.empty((inputs[1].shape[0], inputs[7].shape[0]))
+        _WALKS[key] = (follow_path(*inputs, out), out)
+        while len(_WALKS) > WALKS_KEPT:
+            _WALKS.popitem(last=False)
+    _WALKS.move_to_end(key)
+    result, out = _WALKS[key]
+    return result, out.copy()
 
 
 def _check_poses(T: np.ndarray) -> np.ndarray:
@@ -36,7 +64,8 @@ def pose_path(model: ArmModel, t: np.ndarray, T_base_tcp: np.ndarray, q0: np.nda
     first sample where no solution exists, where the nearest solution needs a joint speed above
     ``speed_margin`` times the limit (a branch change: the path crosses a singularity), where the
     manipulability drops below ``w_min``, or where a joint leaves its position limits. The walk is
-    one compiled pass; the message is only formatted for the sample that fails.
+    one compiled pass (made once for equal inputs, :data:`WALKS_KEPT` kept); the message is only
+    formatted for the sample that fails.
     """
     if not model.ur_geometry:
         raise ConfigError(f"closed-form IK needs the UR DH structure; {model.name!r} does not have it")
@@ -46,10 +75,9 @@ def pose_path(model: ArmModel, t: np.ndarray, T_base_tcp: np.ndarray, q0: np.nda
         raise ConfigError(f"need one time per pose, got {t.shape} times for {T_base_tcp.shape[0]} poses")
     q0 = model.check_q(q0, "q0")
     lim = model.limits
-    out = np.empty((t.shape[0], model.dof))
-    status, k, j, value = follow_path(T_base_tcp @ model.T_tool_flange, t, model.d, model.a, model.alpha,
-                                      model.theta_offset, model.T_flange_tool, q0, lim.q_min, lim.q_max,
-                                      speed_margin * lim.qd_max, float(w_min), 1e-9, out)
+    (status, k, j, value), out = _walk(T_base_tcp @ model.T_tool_flange, t, model.d, model.a, model.alpha,
+                                       model.theta_offset, model.T_flange_tool, q0, lim.q_min, lim.q_max,
+                                       speed_margin * lim.qd_max, float(w_min), 1e-9)
     if status == OK:
         return out
     who = f"{label}: " if label else ""

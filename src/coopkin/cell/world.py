@@ -5,6 +5,8 @@ reach to the object, and each arm's whole path (workspace, singularities, joint 
 
 from __future__ import annotations
 
+import pickle
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import replace
 from typing import NamedTuple
@@ -118,6 +120,24 @@ def check_cell(cell: Cell, models: list[ArmModel], pad: PadSpec, params: GraspPa
         raise cell.error("grasp.squeeze_force", str(exc)) from None
 
 
+#: The object phases of the cells planned in this process, by the cell's pickled bytes: a Monte
+#: Carlo worker plans the same nominal cell before each trial, and a blended phase keeps its samples
+#: (the carry's takes 35 ms to blend). The newest few are kept.
+_PHASES: OrderedDict[bytes, list[tuple[str, Trajectory]]] = OrderedDict()
+PHASES_KEPT = 4
+
+
+def phases_of(cell: Cell) -> list[tuple[str, Trajectory]]:
+    """:func:`~coopkin.cell.path.object_phases` of ``cell``, the same objects for an equal cell."""
+    key = pickle.dumps(cell)
+    if key not in _PHASES:
+        _PHASES[key] = object_phases(cell)
+        while len(_PHASES) > PHASES_KEPT:
+            _PHASES.popitem(last=False)
+    _PHASES.move_to_end(key)
+    return list(_PHASES[key])
+
+
 def _arm_of(cell: Cell, message: str) -> str:
     return next((a.name for a in cell.arms if message.startswith(f"{a.name}:")), "")
 
@@ -132,7 +152,7 @@ def plan(cell: Cell, team: Team, params: GraspParams, forces=None, observe=None
     except UnreachableError as exc:
         arm = _arm_of(cell, str(exc))
         raise cell.error("object.position", f"object out of reach: {exc}", arm) from None
-    phases = object_phases(cell)
+    phases = phases_of(cell)
     try:
         runner.check_plan(T0, phases, q0)
     except WorkspaceError as exc:
