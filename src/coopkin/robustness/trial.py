@@ -95,8 +95,18 @@ class TrialSetup:
         own = {k: v for k, v in values.items() if k in self.SWEEP_KEYS}
         return replace(self, params=replace(self.grasp(), **grasp), **own)
 
+    def _memo(self, name: str, make):
+        """``make()`` once per setup (kept with it, also through pickling: a Ray task's setup brings
+        its cell and scene)."""
+        if name not in self.__dict__:
+            object.__setattr__(self, name, make())
+        return self.__dict__[name]
+
     def nominal(self) -> Cell:
         """The cell the controller plans with, overrides applied (the perturbation perturbs it)."""
+        return self._memo("_nominal", self._nominal)
+
+    def _nominal(self) -> Cell:
         if self.cell is not None:
             c = self.cell
         else:
@@ -122,7 +132,7 @@ class TrialSetup:
     def scene(self) -> SceneSpec:
         """The nominal cell's scene."""
         c = self.nominal()
-        return scene_of(c, arm_models(c, PadSpec()), PadSpec())
+        return self._memo("_scene", lambda: scene_of(c, arm_models(c, PadSpec()), PadSpec()))
 
     def describe(self) -> dict:
         """What a run records about its setup."""
