@@ -104,3 +104,26 @@ def test_a_jittered_pipes_delays_drawn_at_once_are_the_ones_drawn_one_by_one():
     batches = np.concatenate([many.draw_delays(n) for n in (1, 0, 100, 37, 119)])
     assert singles == batches.tolist() and len(set(singles)) == 3
     assert one._rng.bit_generator.state == many._rng.bit_generator.state
+
+
+def test_a_touchdown_inside_the_place_phase_ends_it_at_the_same_period_on_both_paths():
+    from coopkin.trajectory import Chain, Lift
+
+    def run(python: bool):
+        spec, _, _, runner, phases = dual_arm.build(ur5_document(), SHORT, LatencyModel(),
+                                                    GraspParams())
+        if python:
+            inner = runner.observe
+            runner.observe = lambda: inner()
+        name, place = phases[-1]
+        end = place.at(place.duration)
+        deeper = Chain((place, Lift(end.p, end.R, -0.004, 0.005)))  # 4 mm into the support: 0.8 s
+        T0 = np.eye(4)
+        T0[:3, 3] = spec.box_start()
+        return runner.run(T0, [*phases[:-1], (name, deeper)]), runner, deeper
+
+    compiled, runner, deeper = run(False)
+    python, _, _ = run(True)
+    _same_logs(compiled, python)
+    placed = np.sum(np.asarray(compiled.phase[:compiled.n]) == "place")
+    assert not compiled.stopped and placed < round(deeper.duration / runner.team.period)
