@@ -3,7 +3,9 @@ depth image about as well as the right pose where an occluder hides the faces th
 verification scores both near 1), but it leaves part of the object's measured points unexplained
 (:func:`coopkin.vision.verify.segment_explained`, the localizer's test): the model's other distinct
 axis turns (modulo its symmetries) about its centre, at the same place and refined by the tracker's
-ICP, are the rivals; the one that explains the most is the candidate."""
+ICP, are the rivals; the one that explains the most is the candidate. Two smaller rivals: the pose
+slid along the translation the ICP leaves weak (:func:`slid`), and the pose set resting on the
+support plane (:func:`settled`)."""
 
 from __future__ import annotations
 
