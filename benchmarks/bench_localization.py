@@ -45,14 +45,36 @@ def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
         rec.update(judge(scene, res.status, res.T_camera_object, model.symmetries), time_s=res.time_s,
                    score=res.score)
         return rec
-    res = VerifiedLocalizer(model).localize(frame, use_pose=use_pose)
+    loc = VerifiedLocalizer(model)
+    res = loc.localize(frame, use_pose=use_pose)
     best = judge(scene, "ok", res.best.T_camera_object if res.best else None, model.symmetries)
     close = best["position_error_mm"] <= RIGHT_MM and best["rotation_error_deg"] <= RIGHT_DEG
     rec.update(judge(scene, res.status, res.T_camera_object, model.symmetries), time_s=res.time_s,
                score=res.score, coverage=res.coverage, rival=res.rival_score, rival_z=res.rival_z,
                rival_same=res.rival_same, rival_rate_z=res.rival_rate_z, best_close=bool(close),
-               explained=res.best.explained if res.best else 0.0)
+               explained=res.best.explained if res.best else 0.0, depth_m=res.depth_m,
+               hypotheses=hypotheses(scene, loc, res))
     return rec
+
+
+def hypotheses(scene, loc: VerifiedLocalizer, res, keep: int = 8) -> list[dict]:
+    """Diagnostics of the best-scored hypotheses (scoring only: which solid each sits on, from the
+    truth): score, coverage, explained fraction, cluster, whether it is another pose of the best's
+    object, its errors to the object and the distance to the nearest distractor's centre [mm]."""
+    T_cw = np.linalg.inv(scene.T_world_camera)
+    centres = [(T_cw @ d.T_world)[:3, 3] for d in scene.distractors]
+    out = []
+    for h in res.hypotheses[:keep]:
+        j = judge(scene, "ok", h.T_camera_object, loc.model.symmetries)
+        c = h.T_camera_object[:3, :3] @ loc.renderer.centre + h.T_camera_object[:3, 3]
+        dd = [1e3 * float(np.linalg.norm(c - x)) for x in centres]
+        out.append({"score": h.verdict.score, "coverage": h.verdict.coverage, "explained": h.explained,
+                    "cluster": h.cluster, "against": h.verdict.against, "agree": h.verdict.agree,
+                    "same": bool(res.best is not None and not loc._apart(h, res.best)),
+                    "err_mm": j["position_error_mm"], "err_deg": j["rotation_error_deg"],
+                    "z_m": float(c[2]), "distractor_mm": min(dd) if dd else None,
+                    "distractor": int(np.argmin(dd)) if dd else None})
+    return out
 
 
 def summary(recs: list[dict]) -> dict:
@@ -171,11 +193,11 @@ def rescore(a: argparse.Namespace) -> None:
     recs = [by_seed[s] for s in sorted(by_seed)]
     cal = json.loads(a.thresholds.read_text())["calibration"] if a.thresholds else {}
     keys = ("ok_score", "ambiguity_margin", "min_coverage", "rival_floor", "decisive_z",
-            "decisive_z_elsewhere")
+            "decisive_z_elsewhere", "far_m")
     p = replace(VerifiedParams(), **{k: cal[k] for k in keys if k in cal})
     for r in recs:
         r["status"] = decide(r["score"], r["coverage"], r["rival"], p, r.get("rival_z", 0.0),
-                             r.get("rival_same", False), r.get("rival_rate_z", 0.0))
+                             r.get("rival_same", False), r.get("rival_rate_z", 0.0), r.get("depth_m", 0.0))
         ok = r["status"] == "ok"
         amb = r["expected"] == "ambiguous"
         r["right"] = (r["status"] == "ambiguous") if amb else (ok and r["best_close"])

@@ -48,7 +48,9 @@ class Verified(NamedTuple):
     coverage, the best distinct rival's score, the time [s], hypotheses verified, the support
     plane (n, d) in the camera frame when one was found, the best hypothesis, how decisively the
     data prefer it to that rival (:func:`paired_z`; 0 when there is none) and whether the rival
-    came from the same cluster (another pose of that object) rather than from elsewhere."""
+    is another pose of the same object (:meth:`VerifiedLocalizer._apart`) rather than an object
+    elsewhere, the rate test against it (:func:`rate_z`), every hypothesis (best score first) and
+    the depth of the best's centre [m]."""
 
     status: str
     T_camera_object: np.ndarray | None
@@ -62,6 +64,8 @@ class Verified(NamedTuple):
     rival_z: float = 0.0
     rival_same: bool = False
     rival_rate_z: float = 0.0
+    hypotheses: tuple[Hypothesis, ...] = ()
+    depth_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -73,8 +77,10 @@ class VerifiedParams:
     longer or shorter in one dimension scores better by ``lookalike_margin`` with decisively less
     evidence against it, ``lookalike_z``: that is another object), and the decision thresholds
     (score, coverage, ambiguity margin, the score above which a distinct rival makes any answer
-    ambiguous, and the paired evidence (``paired_rays`` pixels) that overrules a close rival on the
-    same cluster or elsewhere), calibrated on held-out seeds."""
+    ambiguous, the paired evidence (``paired_rays`` pixels) that overrules a close rival of the
+    same object or elsewhere, and the depth ``far_m`` [m] beyond which margin and evidence must
+    grow), calibrated on held-out seeds; when no rival is close, the hypotheses of other segments
+    within ``challenge_window`` of the best are tried harder (:meth:`VerifiedLocalizer._challenge`)."""
 
     stride: int = 2
     voxel: float = 0.006
@@ -98,6 +104,7 @@ class VerifiedParams:
     rival_floor: float = 1.01
     decisive_z: float = 6.0
     decisive_z_elsewhere: float = 1e9
+    far_m: float = 1e9
     paired_rays: int = 20000
     lookalike_step: float = 0.02
     lookalike_margin: float = 0.01
@@ -107,6 +114,10 @@ class VerifiedParams:
     #: The least fraction of its cluster's points a hypothesis must explain (below it: part of a
     #: bigger object, or a wrong pose); the right poses on seeds 10000-10035 explained >= 0.983.
     min_explained: float = 0.975
+    challenge_window: float = 0.15
+    challenge_segments: int = 2
+    challenge_step: float = 0.01
+    challenge_reach: float = 0.06
     distinct_mm: float = 10.0
     distinct_deg: float = 5.0
     verify: VerifyParams = field(default_factory=lambda: VerifyParams(grazing_deg=75.0))
@@ -132,16 +143,19 @@ def rate_z(best: Verdict, rival: Verdict) -> float:
 
 
 def decide(score: float, coverage: float, rival: float, params: VerifiedParams, rival_z: float = 0.0,
-           rival_same: bool = False, rival_rate_z: float = 0.0) -> str:
+           rival_same: bool = False, rival_rate_z: float = 0.0, depth_m: float = 0.0) -> str:
     """Status of the best hypothesis given its score, visible coverage, best distinct rival's score,
     how decisively the data prefer the best to that rival and whether the rival is another pose
-    of the same segment (:func:`paired_z` against ``decisive_z``) or an object elsewhere, which may
-    be a twin seen with more or fewer pixels (:func:`rate_z` against ``decisive_z_elsewhere``)."""
+    of the same object (:func:`paired_z` against ``decisive_z``) or an object elsewhere, which may
+    be a twin seen with more or fewer pixels (:func:`rate_z` against ``decisive_z_elsewhere``).
+    Beyond ``far_m`` the margin and both bounds grow in proportion to the best's depth ``depth_m``
+    [m] (the noise grows faster than the pixels shrink: a far difference is less certain)."""
     if score < params.ok_score or coverage < params.min_coverage:
         return "object not found"
-    close = rival >= score - params.ambiguity_margin or rival >= params.rival_floor
+    far = max(1.0, depth_m / params.far_m)
+    close = rival >= score - far * params.ambiguity_margin or rival >= params.rival_floor
     z, bound = (rival_z, params.decisive_z) if rival_same else (rival_rate_z, params.decisive_z_elsewhere)
-    if close and z < bound:
+    if close and z < far * bound:
         return "ambiguous"
     return "ok"
 
@@ -186,7 +200,7 @@ class VerifiedLocalizer:
         hyps = []
         for k, cluster in enumerate(cand):
             hyps += self._hypotheses(cluster, plane, depth, K, k, masks, clouds)
-        out = self._decide(hyps, plane, 0.0, depth, K)
+        out = self._decide(hyps, plane, 0.0, depth, K, clouds)
         return out._replace(time_s=time.perf_counter() - t0)
 
     def _clusters(self, pcd: o3d.geometry.PointCloud, plane: np.ndarray | None,
@@ -304,8 +318,62 @@ class VerifiedLocalizer:
                 return True
         return False
 
+    def _apart(self, a: Hypothesis, b: Hypothesis) -> bool:
+        """Whether two hypotheses are more than half the model's diagonal apart: not two poses of one
+        object (those may differ by a flip), though an object behind another may share its pixels."""
+        return float(np.linalg.norm(a.T_camera_object[:3, 3] - b.T_camera_object[:3, 3])) > 0.5 * self.diag
+
+    def _challengers(self, hyps: list[Hypothesis], best: Hypothesis, rival: Hypothesis | None,
+                     depth: np.ndarray, K: Intrinsics, plane: np.ndarray | None,
+                     clouds: list[np.ndarray]) -> Hypothesis | None:
+        """The rival after trying harder on the other segments (apart from the best's: another
+        cluster, half the model's diagonal away) whose
+        best hypothesis scores within ``challenge_window`` of the best, at most
+        ``challenge_segments`` of them, best first (:meth:`_challenge`): one that then explains
+        its segment and is not a look-alike outscores the rival found so far."""
+        p, seen, tried = self.params, set(), 0
+        for h in hyps:
+            if tried >= p.challenge_segments or h.verdict.score < best.verdict.score - p.challenge_window:
+                break
+            if plane is None or h.cluster in seen or h.cluster == best.cluster or not self._apart(h, best):
+                continue
+            seen.add(h.cluster)
+            tried += 1
+            c = self._challenge(h, depth, K, plane, clouds[h.cluster])
+            if (c.explained >= p.min_explained and (rival is None or c.verdict.score > rival.verdict.score)
+                    and not self._lookalike(c, depth, K, plane)):
+                rival = c
+        return rival
+
+    def _challenge(self, h: Hypothesis, depth: np.ndarray, K: Intrinsics, plane: np.ndarray,
+                   points: np.ndarray) -> Hypothesis:
+        """``h`` slid along the support plane along each of the model's horizontal axes, by steps of
+        ``challenge_step`` up to ``challenge_reach`` [m] (a look-alike differs by up to 60 mm), the
+        best placement (compared on ``prescore_rays`` pixels, the best three verified in full): a
+        look-alike whose differing end is hidden is explained by the object anchored at its seen
+        end, not centred on it as its footprint was."""
+        p, T0, n, placed = self.params, h.T_camera_object, plane[:3], [h.T_camera_object]
+        n_steps = round(p.challenge_reach / p.challenge_step)
+        steps = [p.challenge_step * i for i in range(-n_steps, n_steps + 1) if i]
+        for k in range(3):
+            a = T0[:3, k] - (T0[:3, k] @ n) * n
+            if np.linalg.norm(a) < 0.5:
+                continue
+            for step in steps:
+                T = T0.copy()
+                T[:3, 3] += step * a / np.linalg.norm(a)
+                placed.append(T)
+        coarse = [verify(self.renderer, depth, K, T, plane, p.prescore_rays, h.segment).score for T in placed]
+        full = [(verify(self.renderer, depth, K, placed[i], plane, segment=h.segment), i)
+                for i in np.argsort(coarse)[::-1][:3]]
+        v, i = max(full, key=lambda x: x[0].score)
+        if v.score <= h.verdict.score:
+            return h
+        T = placed[i]
+        return Hypothesis(T, v, h.cluster, h.segment, segment_explained(self.renderer, points, K, T, plane))
+
     def _decide(self, hyps: list[Hypothesis], plane: np.ndarray | None, elapsed: float,
-                depth: np.ndarray, K: Intrinsics) -> Verified:
+                depth: np.ndarray, K: Intrinsics, clouds: list[np.ndarray]) -> Verified:
         p = self.params
         if not hyps:
             return Verified("object not found", None, 0.0, 0.0, 0.0, elapsed, 0, plane)
@@ -333,14 +401,19 @@ class VerifiedLocalizer:
             best = h
         if best is None:
             return Verified("object not found", None, 0.0, 0.0, 0.0, elapsed, len(hyps), plane)
+        if rival is None or rival.verdict.score < best.verdict.score - p.ambiguity_margin:
+            rival = self._challengers(hyps, best, rival, depth, K, plane, clouds)
         s, cov = best.verdict.score, best.verdict.coverage
         r, z, zr, same = 0.0, 0.0, 0.0, False
         if rival is not None:
             r = rival.verdict.score
-            same = bool((rival.segment & best.segment).any())
+            same = not self._apart(rival, best)
             dense = [verify(self.renderer, depth, K, h.T_camera_object, plane, p.paired_rays, h.segment)
                      for h in (best, rival)]
             z, zr = paired_z(*dense), rate_z(*dense)
-        status = decide(s, cov, r, p, z, same, zr)
+        T = best.T_camera_object
+        depth_m = float((T[:3, :3] @ self.renderer.centre + T[:3, 3])[2])
+        status = decide(s, cov, r, p, z, same, zr, depth_m)
         pose = best.T_camera_object if status == "ok" else None
-        return Verified(status, pose, s, cov, r, elapsed, len(hyps), plane, best, z, same, zr)
+        return Verified(status, pose, s, cov, r, elapsed, len(hyps), plane, best, z, same, zr, tuple(hyps),
+                        depth_m)
