@@ -31,6 +31,8 @@ from coopkin.vision.verified import VerifiedLocalizer, VerifiedParams, decide
 CALIBRATION_SEED0 = 10_000
 #: Candidate thresholds of the paired evidence test (1e9: never decisive).
 Z_GRID = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 1e9)
+#: Candidate depths [m] beyond which margin and evidence bounds grow with depth (1e9: never).
+FAR_GRID = (1.0, 1.5, 2.0, 1e9)
 
 
 def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
@@ -94,32 +96,37 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
     """Thresholds with the most right answers on the calibration trials among those whose false ok
     stay within ``budget`` (the issue's 0.5 %; when none do, the fewest false ok first), then the
     fewest false ok (ties towards the stricter setting); the rule is :func:`decide`'s, evaluated
-    on all trials at once."""
-    col = {k: np.array([r[k] for r in recs], dtype=float)
-           for k in ("score", "coverage", "rival", "rival_z", "rival_rate_z")}
+    on all trials at once (every pair of evidence bounds in one array)."""
+    col = {k: np.array([r.get(k, 0.0) for r in recs], dtype=float)
+           for k in ("score", "coverage", "rival", "rival_z", "rival_rate_z", "depth_m")}
     same = np.array([r["rival_same"] for r in recs])
     amb_truth = np.array([r["expected"] == "ambiguous" for r in recs])
     close_ok = np.array([r["best_close"] for r in recs])
     allowed = int(np.floor(budget * len(recs) + 1e-9))
+    evidence = np.where(same, col["rival_z"], col["rival_rate_z"])
+    z = np.array(Z_GRID)
+    bound = np.where(same, z[:, None, None], z[None, :, None])  # (decisive_z, elsewhere, trial)
     best = None
     grid = itertools.product(np.arange(0.85, 0.996, 0.005), np.arange(0.0, 0.101, 0.01), (0.2, 0.3, 0.4, 0.5),
-                             (0.85, 0.9, 1.01))
-    for ok_score, margin, cov, floor in grid:
+                             (0.85, 0.9, 1.01), FAR_GRID)
+    for ok_score, margin, cov, floor, far_m in grid:
         found = (col["score"] >= ok_score) & (col["coverage"] >= cov)
-        close = (col["rival"] >= col["score"] - margin) | (col["rival"] >= floor)
-        for z, z_else in itertools.product(Z_GRID, Z_GRID):
-            evidence = np.where(same, col["rival_z"], col["rival_rate_z"])
-            amb = found & close & (evidence < np.where(same, z, z_else))
-            ok = found & ~amb
-            right = int(np.sum(np.where(amb_truth, amb, ok & close_ok)))
-            false_ok = int(np.sum(ok & (amb_truth | ~close_ok)))
-            key = (-max(false_ok - allowed, 0), right, -false_ok, margin, ok_score, -floor, z, z_else)
-            if best is None or key > best[0]:
-                best = (key, {"ok_score": round(float(ok_score), 3),
-                              "ambiguity_margin": round(float(margin), 3), "min_coverage": cov,
-                              "rival_floor": floor, "decisive_z": z,
-                              "decisive_z_elsewhere": z_else, "right": right / len(recs),
-                              "false_ok": false_ok / len(recs)})
+        far = np.maximum(1.0, col["depth_m"] / far_m)
+        close = (col["rival"] >= col["score"] - far * margin) | (col["rival"] >= floor)
+        amb = (found & close) & (evidence < far * bound)
+        ok = found & ~amb
+        right = np.sum(np.where(amb_truth, amb, ok & close_ok), axis=-1)
+        false_ok = np.sum(ok & (amb_truth | ~close_ok), axis=-1)
+        rank = -np.maximum(false_ok - allowed, 0) * 1e6 + right * 1e3 - false_ok
+        flat = int(np.argmax(rank[::-1, ::-1]))  # ties: the largest bounds
+        i, j = len(z) - 1 - flat // len(z), len(z) - 1 - flat % len(z)
+        r, f = int(right[i, j]), int(false_ok[i, j])
+        key = (-max(f - allowed, 0), r, -f, margin, ok_score, -floor, -far_m, z[i], z[j])
+        if best is None or key > best[0]:
+            best = (key, {"ok_score": round(float(ok_score), 3), "ambiguity_margin": round(float(margin), 3),
+                          "min_coverage": cov, "rival_floor": floor, "decisive_z": float(z[i]),
+                          "decisive_z_elsewhere": float(z[j]), "far_m": far_m, "right": r / len(recs),
+                          "false_ok": f / len(recs)})
     return best[1]
 
 
