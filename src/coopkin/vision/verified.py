@@ -122,6 +122,13 @@ class VerifiedParams:
     distinct_deg: float = 5.0
     verify: VerifyParams = field(default_factory=lambda: VerifyParams(grazing_deg=75.0))
 
+    def __post_init__(self) -> None:
+        if not self.far_m > 0:
+            raise ValueError(f"VerifiedParams.far_m must be positive, got {self.far_m}")
+        if not (self.challenge_step > 0 and self.challenge_reach >= 0 and self.challenge_segments >= 0):
+            raise ValueError("VerifiedParams: challenge_step must be positive, challenge_reach and "
+                             "challenge_segments not negative")
+
 
 def paired_z(best: Verdict, rival: Verdict) -> float:
     """How many standard deviations (Poisson) the rival's evidence against exceeds the best's, both

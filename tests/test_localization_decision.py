@@ -1,0 +1,49 @@
+"""The localizer's decision: rivals tried harder before an unrivalled best wins, and the depth
+scaling of the ambiguity margin and evidence bounds (a subset of benchmarks/bench_localization.py)."""
+
+from dataclasses import replace
+
+import pytest
+
+from coopkin.vision.scenes import judge, render, sample_scene
+from coopkin.vision.verified import VerifiedLocalizer, VerifiedParams, decide
+
+#: Reported seeds beside a look-alike that no camera can tell from the object (its differing end
+#: hidden; scenes.indistinct): the localizer without the challenge (challenge_segments=0, as main
+#: before it) answered "ok" in all three (the test's own first call).
+INDISTINCT = (143, 251, 261)
+
+
+@pytest.mark.parametrize("seed", INDISTINCT)
+def test_a_lookalike_whose_differing_end_is_hidden_makes_the_answer_ambiguous(seed):
+    scene = sample_scene(seed)
+    assert scene.indistinct and scene.expected == "ambiguous"
+    frame, model = render(scene), scene.model()
+    before = VerifiedLocalizer(model, replace(VerifiedParams(), challenge_segments=0)).localize(frame)
+    assert before.status == "ok"  # the best had no rival: the look-alike's centred fit scored low
+    res = VerifiedLocalizer(model).localize(frame)
+    assert res.status == "ambiguous" and res.T_camera_object is None
+    assert res.rival_score >= res.score - VerifiedParams().ambiguity_margin and not res.rival_same
+
+
+def test_a_lookalike_the_camera_can_tell_apart_is_not_made_a_rival():
+    # Seed 10000: a look-alike 0.59 m away scores 0.98 centred and explains 97.3 % of its segment;
+    # slid along the table it explains no more, so the object stays ok and right.
+    scene = sample_scene(10000)
+    model = scene.model()
+    res = VerifiedLocalizer(model).localize(render(scene))
+    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    assert scene.expected == "ok" and res.status == "ok" and j["right"]
+
+
+def test_a_far_best_needs_a_wider_margin_and_more_evidence():
+    p = replace(VerifiedParams(), ok_score=0.9, ambiguity_margin=0.02, decisive_z=6.0, far_m=1.5)
+    assert decide(0.99, 0.5, 0.96, p, 0.0, True, 0.0, depth_m=1.0) == "ok"
+    assert decide(0.99, 0.5, 0.96, p, 0.0, True, 0.0, depth_m=2.4) == "ambiguous"  # margin 0.032
+    assert decide(0.99, 0.5, 0.98, p, 7.0, True, 0.0, depth_m=1.0) == "ok"
+    assert decide(0.99, 0.5, 0.98, p, 7.0, True, 0.0, depth_m=2.4) == "ambiguous"  # bound 9.6
+    assert decide(0.99, 0.5, 0.98, p, 10.0, True, 0.0, depth_m=2.4) == "ok"
+    with pytest.raises(ValueError, match="far_m"):
+        replace(p, far_m=0.0)
+    with pytest.raises(ValueError, match="challenge_step"):
+        replace(p, challenge_step=0.0)
