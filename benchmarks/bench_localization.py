@@ -55,6 +55,7 @@ def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
                score=res.score, coverage=res.coverage, rival=res.rival_score, rival_z=res.rival_z,
                rival_same=res.rival_same, rival_rate_z=res.rival_rate_z, best_close=bool(close),
                explained=res.best.explained if res.best else 0.0, depth_m=res.depth_m,
+               rival_other_z=res.rival_other_z,
                hypotheses=hypotheses(scene, loc, res))
     return rec
 
@@ -200,11 +201,12 @@ def rescore(a: argparse.Namespace) -> None:
     recs = [by_seed[s] for s in sorted(by_seed)]
     cal = json.loads(a.thresholds.read_text())["calibration"] if a.thresholds else {}
     keys = ("ok_score", "ambiguity_margin", "min_coverage", "rival_floor", "decisive_z",
-            "decisive_z_elsewhere", "far_m")
+            "decisive_z_elsewhere", "far_m", "other_object_z")
     p = replace(VerifiedParams(), **{k: cal[k] for k in keys if k in cal})
     for r in recs:
         r["status"] = decide(r["score"], r["coverage"], r["rival"], p, r.get("rival_z", 0.0),
-                             r.get("rival_same", False), r.get("rival_rate_z", 0.0), r.get("depth_m", 0.0))
+                             r.get("rival_same", False), r.get("rival_rate_z", 0.0), r.get("depth_m", 0.0),
+                             r.get("rival_other_z", 0.0))
         ok = r["status"] == "ok"
         amb = r["expected"] == "ambiguous"
         r["right"] = (r["status"] == "ambiguous") if amb else (ok and r["best_close"])

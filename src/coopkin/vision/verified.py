@@ -50,7 +50,8 @@ class Verified(NamedTuple):
     data prefer it to that rival (:func:`paired_z`; 0 when there is none) and whether the rival
     is another pose of the same object (:meth:`VerifiedLocalizer._apart`) rather than an object
     elsewhere, the rate test against it (:func:`rate_z`), every hypothesis (best score first) and
-    the depth of the best's centre [m]."""
+    the depth of the best's centre [m], and for a close rival elsewhere how much more decisively a
+    look-alike explains its place than the best's (:meth:`VerifiedLocalizer.lookalike_z`)."""
 
     status: str
     T_camera_object: np.ndarray | None
@@ -66,6 +67,7 @@ class Verified(NamedTuple):
     rival_rate_z: float = 0.0
     hypotheses: tuple[Hypothesis, ...] = ()
     depth_m: float = 0.0
+    rival_other_z: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -78,9 +80,10 @@ class VerifiedParams:
     evidence against it, ``lookalike_z``: that is another object), and the decision thresholds
     (score, coverage, ambiguity margin, the score above which a distinct rival makes any answer
     ambiguous, the paired evidence (``paired_rays`` pixels) that overrules a close rival of the
-    same object or elsewhere, and the depth ``far_m`` [m] beyond which margin and evidence must
-    grow), calibrated on held-out seeds; when no rival is close, the hypotheses of other segments
-    within ``challenge_window`` of the best are tried harder (:meth:`VerifiedLocalizer._challenge`)."""
+    same object or elsewhere, the depth ``far_m`` [m] beyond which margin and evidence must grow,
+    and the look-alike evidence ``other_object_z`` that makes a rival elsewhere another object),
+    calibrated on held-out seeds; when no rival is close, the hypotheses of other segments within
+    ``challenge_window`` of the best are tried harder (:meth:`VerifiedLocalizer._challenge`)."""
 
     stride: int = 2
     voxel: float = 0.006
@@ -105,6 +108,7 @@ class VerifiedParams:
     decisive_z: float = 6.0
     decisive_z_elsewhere: float = 1e9
     far_m: float = 1e9
+    other_object_z: float = 1e9
     paired_rays: int = 20000
     lookalike_step: float = 0.02
     lookalike_margin: float = 0.01
@@ -150,18 +154,23 @@ def rate_z(best: Verdict, rival: Verdict) -> float:
 
 
 def decide(score: float, coverage: float, rival: float, params: VerifiedParams, rival_z: float = 0.0,
-           rival_same: bool = False, rival_rate_z: float = 0.0, depth_m: float = 0.0) -> str:
+           rival_same: bool = False, rival_rate_z: float = 0.0, depth_m: float = 0.0,
+           rival_other_z: float = 0.0) -> str:
     """Status of the best hypothesis given its score, visible coverage, best distinct rival's score,
     how decisively the data prefer the best to that rival and whether the rival is another pose
     of the same object (:func:`paired_z` against ``decisive_z``) or an object elsewhere, which may
     be a twin seen with more or fewer pixels (:func:`rate_z` against ``decisive_z_elsewhere``).
     Beyond ``far_m`` the margin and both bounds grow in proportion to the best's depth ``depth_m``
-    [m] (the noise grows faster than the pixels shrink: a far difference is less certain)."""
+    [m] (the noise grows faster than the pixels shrink: a far difference is less certain). A rival
+    elsewhere that a look-alike explains better than the best by ``other_object_z`` (``rival_other_z``)
+    is another object, not a twin: it does not make the answer ambiguous."""
     if score < params.ok_score or coverage < params.min_coverage:
         return "object not found"
     far = max(1.0, depth_m / params.far_m)
     close = rival >= score - far * params.ambiguity_margin or rival >= params.rival_floor
     z, bound = (rival_z, params.decisive_z) if rival_same else (rival_rate_z, params.decisive_z_elsewhere)
+    if close and not rival_same and rival_other_z >= params.other_object_z:
+        return "ok"
     if close and z < far * bound:
         return "ambiguous"
     return "ok"
@@ -319,11 +328,17 @@ class VerifiedLocalizer:
         score higher by ``lookalike_margin`` and decisively less evidence against it
         (:func:`paired_z` at least ``lookalike_z``; a few dropouts on one face are not decisive)."""
         p, v = self.params, h.verdict
-        for r in self.lookalikes:
-            w = verify(r, depth, K, h.T_camera_object, plane, segment=h.segment)
-            if w.score > v.score + p.lookalike_margin and paired_z(w, v) >= p.lookalike_z:
-                return True
-        return False
+        return any(w.score > v.score + p.lookalike_margin and paired_z(w, v) >= p.lookalike_z
+                   for w in self._lookalike_verdicts(h, depth, K, plane))
+
+    def _lookalike_verdicts(self, h: Hypothesis, depth: np.ndarray, K: Intrinsics, plane: np.ndarray | None):
+        """The look-alikes' verdicts at ``h``'s pose, one at a time."""
+        return (verify(r, depth, K, h.T_camera_object, plane, segment=h.segment) for r in self.lookalikes)
+
+    def lookalike_z(self, h: Hypothesis, depth: np.ndarray, K: Intrinsics, plane: np.ndarray | None) -> float:
+        """How decisively (:func:`paired_z`, the largest over the look-alikes) a look-alike 20 mm off
+        in one dimension explains ``h``'s place better than the model (negative: none does)."""
+        return max(paired_z(w, h.verdict) for w in self._lookalike_verdicts(h, depth, K, plane))
 
     def _apart(self, a: Hypothesis, b: Hypothesis) -> bool:
         """Whether two hypotheses are more than half the model's diagonal apart: not two poses of one
@@ -411,16 +426,18 @@ class VerifiedLocalizer:
         if rival is None or rival.verdict.score < best.verdict.score - p.ambiguity_margin:
             rival = self._challengers(hyps, best, rival, depth, K, plane, clouds)
         s, cov = best.verdict.score, best.verdict.coverage
-        r, z, zr, same = 0.0, 0.0, 0.0, False
+        r, z, zr, same, other = 0.0, 0.0, 0.0, False, 0.0
         if rival is not None:
             r = rival.verdict.score
             same = not self._apart(rival, best)
             dense = [verify(self.renderer, depth, K, h.T_camera_object, plane, p.paired_rays, h.segment)
                      for h in (best, rival)]
             z, zr = paired_z(*dense), rate_z(*dense)
+            if not same and r >= s - p.lookalike_window:
+                other = self.lookalike_z(rival, depth, K, plane) - self.lookalike_z(best, depth, K, plane)
         T = best.T_camera_object
         depth_m = float((T[:3, :3] @ self.renderer.centre + T[:3, 3])[2])
-        status = decide(s, cov, r, p, z, same, zr, depth_m)
+        status = decide(s, cov, r, p, z, same, zr, depth_m, other)
         pose = best.T_camera_object if status == "ok" else None
         return Verified(status, pose, s, cov, r, elapsed, len(hyps), plane, best, z, same, zr, tuple(hyps),
-                        depth_m)
+                        depth_m, other)
