@@ -33,6 +33,8 @@ CALIBRATION_SEED0 = 10_000
 Z_GRID = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 1e9)
 #: Candidate depths [m] beyond which margin and evidence bounds grow with depth (1e9: never).
 FAR_GRID = (1.0, 1.5, 2.0, 1e9)
+#: Candidate look-alike evidence that makes a close rival elsewhere another object (1e9: never).
+OTHER_GRID = (0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 1e9)
 
 
 def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
@@ -99,7 +101,7 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
     fewest false ok (ties towards the stricter setting); the rule is :func:`decide`'s, evaluated
     on all trials at once (every pair of evidence bounds in one array)."""
     col = {k: np.array([r.get(k, 0.0) for r in recs], dtype=float)
-           for k in ("score", "coverage", "rival", "rival_z", "rival_rate_z", "depth_m")}
+           for k in ("score", "coverage", "rival", "rival_z", "rival_rate_z", "depth_m", "rival_other_z")}
     same = np.array([r["rival_same"] for r in recs])
     amb_truth = np.array([r["expected"] == "ambiguous" for r in recs])
     close_ok = np.array([r["best_close"] for r in recs])
@@ -109,12 +111,13 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
     bound = np.where(same, z[:, None, None], z[None, :, None])  # (decisive_z, elsewhere, trial)
     best = None
     grid = itertools.product(np.arange(0.85, 0.996, 0.005), np.arange(0.0, 0.101, 0.01), (0.2, 0.3, 0.4, 0.5),
-                             (0.85, 0.9, 1.01), FAR_GRID)
-    for ok_score, margin, cov, floor, far_m in grid:
+                             (0.85, 0.9, 1.01), FAR_GRID, OTHER_GRID)
+    for ok_score, margin, cov, floor, far_m, other_z in grid:
         found = (col["score"] >= ok_score) & (col["coverage"] >= cov)
         far = np.maximum(1.0, col["depth_m"] / far_m)
         close = (col["rival"] >= col["score"] - far * margin) | (col["rival"] >= floor)
-        amb = (found & close) & (evidence < far * bound)
+        other = ~same & (col["rival_other_z"] >= other_z)
+        amb = (found & close & ~other) & (evidence < far * bound)
         ok = found & ~amb
         right = np.sum(np.where(amb_truth, amb, ok & close_ok), axis=-1)
         false_ok = np.sum(ok & (amb_truth | ~close_ok), axis=-1)
@@ -122,11 +125,12 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
         flat = int(np.argmax(rank[::-1, ::-1]))  # ties: the largest bounds
         i, j = len(z) - 1 - flat // len(z), len(z) - 1 - flat % len(z)
         r, f = int(right[i, j]), int(false_ok[i, j])
-        key = (-max(f - allowed, 0), r, -f, margin, ok_score, -floor, -far_m, z[i], z[j])
+        key = (-max(f - allowed, 0), r, -f, margin, ok_score, -floor, -far_m, other_z, z[i], z[j])
         if best is None or key > best[0]:
             best = (key, {"ok_score": round(float(ok_score), 3), "ambiguity_margin": round(float(margin), 3),
                           "min_coverage": cov, "rival_floor": floor, "decisive_z": float(z[i]),
-                          "decisive_z_elsewhere": float(z[j]), "far_m": far_m, "right": r / len(recs),
+                          "decisive_z_elsewhere": float(z[j]), "far_m": far_m, "other_object_z": other_z,
+                          "right": r / len(recs),
                           "false_ok": f / len(recs)})
     return best[1]
 

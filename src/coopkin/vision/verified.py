@@ -433,7 +433,7 @@ class VerifiedLocalizer:
             dense = [verify(self.renderer, depth, K, h.T_camera_object, plane, p.paired_rays, h.segment)
                      for h in (best, rival)]
             z, zr = paired_z(*dense), rate_z(*dense)
-            if not same and r >= s - p.lookalike_window:
+            if not same:
                 other = self.lookalike_z(rival, depth, K, plane) - self.lookalike_z(best, depth, K, plane)
         T = best.T_camera_object
         depth_m = float((T[:3, :3] @ self.renderer.centre + T[:3, 3])[2])
