@@ -26,7 +26,7 @@ import numpy as np
 
 from coopkin.vision.localize import Localizer
 from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, judge, render, sample_scene
-from coopkin.vision.verified import VerifiedLocalizer, VerifiedParams, decide
+from coopkin.vision.verified import Rival, VerifiedLocalizer, VerifiedParams, decide_rivals
 
 CALIBRATION_SEED0 = 10_000
 #: Candidate thresholds of the paired evidence test (1e9: never decisive).
@@ -57,7 +57,7 @@ def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
                score=res.score, coverage=res.coverage, rival=res.rival_score, rival_z=res.rival_z,
                rival_same=res.rival_same, rival_rate_z=res.rival_rate_z, best_close=bool(close),
                explained=res.best.explained if res.best else 0.0, depth_m=res.depth_m,
-               rival_other_z=res.rival_other_z,
+               rival_other_z=res.rival_other_z, rivals=[list(r[:5]) for r in res.rivals],
                hypotheses=hypotheses(scene, loc, res))
     return rec
 
@@ -100,24 +100,28 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
     stay within ``budget`` (the issue's 0.5 %; when none do, the fewest false ok first), then the
     fewest false ok (ties towards the stricter setting); the rule is :func:`decide`'s, evaluated
     on all trials at once (every pair of evidence bounds in one array)."""
-    col = {k: np.array([r.get(k, 0.0) for r in recs], dtype=float)
-           for k in ("score", "coverage", "rival", "rival_z", "rival_rate_z", "depth_m", "rival_other_z")}
-    same = np.array([r["rival_same"] for r in recs])
+    col = {k: np.array([r[k] for r in recs], dtype=float) for k in ("score", "coverage", "depth_m")}
     amb_truth = np.array([r["expected"] == "ambiguous" for r in recs])
     close_ok = np.array([r["best_close"] for r in recs])
     allowed = int(np.floor(budget * len(recs) + 1e-9))
-    evidence = np.where(same, col["rival_z"], col["rival_rate_z"])
+    # One slot per kind of rival (the same object's other pose, an object elsewhere); none: score 0.
+    slot = {same: np.array([next((x for x in r["rivals"] if x[1] == same), [0.0, same, 0.0, 0.0, 0.0])
+                            for r in recs], dtype=float) for same in (True, False)}
     z = np.array(Z_GRID)
-    bound = np.where(same, z[:, None, None], z[None, :, None])  # (decisive_z, elsewhere, trial)
+    bound = {True: z[:, None, None], False: z[None, :, None]}  # (decisive_z, elsewhere, trial)
     best = None
     grid = itertools.product(np.arange(0.85, 0.996, 0.005), np.arange(0.0, 0.101, 0.01), (0.2, 0.3, 0.4, 0.5),
                              (0.85, 0.9, 1.01), FAR_GRID, OTHER_GRID)
     for ok_score, margin, cov, floor, far_m, other_z in grid:
         found = (col["score"] >= ok_score) & (col["coverage"] >= cov)
         far = np.maximum(1.0, col["depth_m"] / far_m)
-        close = (col["rival"] >= col["score"] - far * margin) | (col["rival"] >= floor)
-        other = ~same & (col["rival_other_z"] >= other_z)
-        amb = (found & close & ~other) & (evidence < far * bound)
+        amb = np.zeros((len(z), len(z), len(recs)), dtype=bool)
+        for same, x in slot.items():  # decide_rivals: ambiguous when any rival is
+            close = (x[:, 0] >= col["score"] - far * margin) | (x[:, 0] >= floor)
+            if not same:
+                close &= x[:, 4] < other_z
+            amb |= close & (x[:, 3 - same] < far * bound[same])
+        amb &= found
         ok = found & ~amb
         right = np.sum(np.where(amb_truth, amb, ok & close_ok), axis=-1)
         false_ok = np.sum(ok & (amb_truth | ~close_ok), axis=-1)
@@ -208,9 +212,8 @@ def rescore(a: argparse.Namespace) -> None:
             "decisive_z_elsewhere", "far_m", "other_object_z")
     p = replace(VerifiedParams(), **{k: cal[k] for k in keys if k in cal})
     for r in recs:
-        r["status"] = decide(r["score"], r["coverage"], r["rival"], p, r.get("rival_z", 0.0),
-                             r.get("rival_same", False), r.get("rival_rate_z", 0.0), r.get("depth_m", 0.0),
-                             r.get("rival_other_z", 0.0))
+        r["status"] = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p,
+                                    r["depth_m"])[0]
         ok = r["status"] == "ok"
         amb = r["expected"] == "ambiguous"
         r["right"] = (r["status"] == "ambiguous") if amb else (ok and r["best_close"])

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -43,6 +44,20 @@ class Hypothesis(NamedTuple):
     explained: float = 1.0
 
 
+class Rival(NamedTuple):
+    """A distinct rival of the best hypothesis: its score, whether it is another pose of the same
+    object (:meth:`VerifiedLocalizer._apart`), the paired and rate evidence against it
+    (:func:`paired_z`, :func:`rate_z`), for a rival elsewhere how much more decisively a look-alike
+    explains its place than the best's (:meth:`VerifiedLocalizer.lookalike_z`), and itself."""
+
+    score: float
+    same: bool
+    z: float = 0.0
+    rate_z: float = 0.0
+    other_z: float = 0.0
+    hypothesis: Hypothesis | None = None
+
+
 class Verified(NamedTuple):
     """Outcome: ``status`` (one of :data:`STATUSES`), the pose only when ok, the best score and
     coverage, the best distinct rival's score, the time [s], hypotheses verified, the support
@@ -50,8 +65,9 @@ class Verified(NamedTuple):
     data prefer it to that rival (:func:`paired_z`; 0 when there is none) and whether the rival
     is another pose of the same object (:meth:`VerifiedLocalizer._apart`) rather than an object
     elsewhere, the rate test against it (:func:`rate_z`), every hypothesis (best score first) and
-    the depth of the best's centre [m], and for a close rival elsewhere how much more decisively a
-    look-alike explains its place than the best's (:meth:`VerifiedLocalizer.lookalike_z`)."""
+    the depth of the best's centre [m], the rival's :attr:`Rival.other_z`, and every rival (the
+    best distinct pose of the same object, the best one elsewhere); the rival reported is the one
+    that made the answer ambiguous, else the best-scored."""
 
     status: str
     T_camera_object: np.ndarray | None
@@ -68,6 +84,7 @@ class Verified(NamedTuple):
     hypotheses: tuple[Hypothesis, ...] = ()
     depth_m: float = 0.0
     rival_other_z: float = 0.0
+    rivals: tuple[Rival, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -174,6 +191,17 @@ def decide(score: float, coverage: float, rival: float, params: VerifiedParams, 
     if close and z < far * bound:
         return "ambiguous"
     return "ok"
+
+
+def decide_rivals(score: float, coverage: float, rivals: Sequence[Rival], params: VerifiedParams,
+                  depth_m: float = 0.0) -> tuple[str, Rival | None]:
+    """:func:`decide` against every rival: ambiguous when any one is close and not decisively
+    beaten (that rival is returned with the status)."""
+    for r in rivals:
+        status = decide(score, coverage, r.score, params, r.z, r.same, r.rate_z, depth_m, r.other_z)
+        if status != "ok":
+            return status, r if status == "ambiguous" else None
+    return decide(score, coverage, 0.0, params, depth_m=depth_m), None
 
 
 class VerifiedLocalizer:
@@ -406,10 +434,11 @@ class VerifiedLocalizer:
         # of the best; at most ``lookalike_checks`` dropped). The window does not depend on the
         # decision's thresholds, so they can be calibrated on recorded trials.
         best: Hypothesis | None = None
-        rival: Hypothesis | None = None
+        rivals: dict[bool, Hypothesis] = {}  # the best distinct pose of the same object, and elsewhere
         dropped = 0
         for h in hyps:
-            if best is not None and not self.distinct(h.T_camera_object, best.T_camera_object):
+            if best is not None and (not self.distinct(h.T_camera_object, best.T_camera_object)
+                                     or (not self._apart(h, best)) in rivals):
                 continue
             relevant = best is None or h.verdict.score >= best.verdict.score - p.lookalike_window
             if h.explained < p.min_explained:
@@ -417,27 +446,36 @@ class VerifiedLocalizer:
             if relevant and dropped < p.lookalike_checks and self._lookalike(h, depth, K, plane):
                 dropped += 1
                 continue
-            if best is not None:
-                rival = h
+            if best is None:
+                best = h
+                continue
+            rivals[not self._apart(h, best)] = h
+            if len(rivals) == 2:
                 break
-            best = h
         if best is None:
             return Verified("object not found", None, 0.0, 0.0, 0.0, elapsed, len(hyps), plane)
-        if rival is None or rival.verdict.score < best.verdict.score - p.ambiguity_margin:
-            rival = self._challengers(hyps, best, rival, depth, K, plane, clouds)
-        s, cov = best.verdict.score, best.verdict.coverage
-        r, z, zr, same, other = 0.0, 0.0, 0.0, False, 0.0
-        if rival is not None:
-            r = rival.verdict.score
-            same = not self._apart(rival, best)
-            dense = [verify(self.renderer, depth, K, h.T_camera_object, plane, p.paired_rays, h.segment)
-                     for h in (best, rival)]
-            z, zr = paired_z(*dense), rate_z(*dense)
-            if not same:
-                other = self.lookalike_z(rival, depth, K, plane) - self.lookalike_z(best, depth, K, plane)
+        if False not in rivals or rivals[False].verdict.score < best.verdict.score - p.ambiguity_margin:
+            challenger = self._challengers(hyps, best, rivals.get(False), depth, K, plane, clouds)
+            if challenger is not None:
+                rivals[False] = challenger
         T = best.T_camera_object
         depth_m = float((T[:3, :3] @ self.renderer.centre + T[:3, 3])[2])
-        status = decide(s, cov, r, p, z, same, zr, depth_m, other)
-        pose = best.T_camera_object if status == "ok" else None
-        return Verified(status, pose, s, cov, r, elapsed, len(hyps), plane, best, z, same, zr, tuple(hyps),
-                        depth_m, other)
+        dense = verify(self.renderer, depth, K, T, plane, p.paired_rays, best.segment) if rivals else None
+        out = [self._rival(best, dense, h, same, depth, K, plane) for same, h in sorted(rivals.items())]
+        s, cov = best.verdict.score, best.verdict.coverage
+        status, top = decide_rivals(s, cov, out, p, depth_m)
+        pose = T if status == "ok" else None
+        # The rival reported: the one that made the answer ambiguous, else the best-scored.
+        top = top or max(out, key=lambda x: x.score, default=Rival(0.0, False))
+        return Verified(status, pose, s, cov, top.score, elapsed, len(hyps), plane, best, top.z, top.same,
+                        top.rate_z, tuple(hyps), depth_m, top.other_z, tuple(out))
+
+    def _rival(self, best: Hypothesis, dense: Verdict, h: Hypothesis, same: bool, depth: np.ndarray,
+               K: Intrinsics, plane: np.ndarray | None) -> Rival:
+        """A rival's evidence against the best: both verified densely (``dense``: the best's), and
+        for a rival elsewhere the look-alikes' evidence at both places."""
+        v = verify(self.renderer, depth, K, h.T_camera_object, plane, self.params.paired_rays, h.segment)
+        other = 0.0
+        if not same:
+            other = self.lookalike_z(h, depth, K, plane) - self.lookalike_z(best, depth, K, plane)
+        return Rival(h.verdict.score, same, paired_z(dense, v), rate_z(dense, v), other, h)
