@@ -47,3 +47,15 @@ def test_a_far_best_needs_a_wider_margin_and_more_evidence():
         replace(p, far_m=0.0)
     with pytest.raises(ValueError, match="challenge_step"):
         replace(p, challenge_step=0.0)
+
+
+def test_a_twin_is_a_rival_even_when_a_flip_of_the_object_scores_higher():
+    # Seed 10067: the best's own 180 deg flip scores 0.988 and is decisively beaten (paired z 7.8);
+    # the twin, 0.37 m away, scores 0.968. Compared with the flip alone the answer was "ok"
+    # (bench_localization.py records of seeds 10000-10099 before the two-rival rule).
+    scene = sample_scene(10067)
+    assert scene.twin and scene.expected == "ambiguous"
+    res = VerifiedLocalizer(scene.model()).localize(render(scene))
+    assert res.status == "ambiguous" and res.T_camera_object is None
+    assert {r.same for r in res.rivals} == {True, False}
+    assert not res.rival_same and res.rival_score >= res.score - VerifiedParams().ambiguity_margin
