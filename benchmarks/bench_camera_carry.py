@@ -5,7 +5,10 @@ Kinect noise, the arms' own pixels blanked by the self-filter, and tracked by th
 to a pose. Reports the real-time factor (simulated time / wall time of the carry loop) and where
 the time goes: render (the depth image and its incidence angles), noise (the Kinect model),
 self-filter, tracker (one update per frame, to the pose), physics (``SimWorld.advance``: the arms'
-servos and ``mj_step``) and control (the rest of the loop: sensing, the cooperative step, logging).
+servos and ``mj_step``), compiled (the control periods and their physics run between frames in one
+compiled call each, :mod:`coopkin.carry_loop`, where the runner allows it) and control (the rest of
+the loop: sensing, the cooperative step, logging, in Python). A self-filter the tracker's global
+localization asks for (the whole image, see ``CameraLoop``) counts as tracker time.
 Wall and CPU time are both given (CPU: this process's own, every thread; llvmpipe renders on
 ``LP_NUM_THREADS`` threads, by default one per core). Perception before the carry (hand-eye,
 global localization) is not part of the loop and not timed here; a 1 cm lift with the camera runs
@@ -31,6 +34,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from coopkin.carry_loop import CompiledPeriod
 from coopkin.cell.shipped import document_cell
 from coopkin.cell.world import with_document_run
 from coopkin.experiments import camera_loop, dual_arm
@@ -47,7 +51,7 @@ from coopkin.vision.tracker import ParticleTracker
 #: Wrapped callables and their labels; "control" is the loop's time outside all of them.
 PARTS = [(SimDepthCamera, "true_depth", "render"), (KinectNoise, "apply", "noise"),
          (SelfFilter, "apply", "self-filter"), (ParticleTracker, "update", "tracker"),
-         (SimWorld, "advance", "physics")]
+         (SimWorld, "advance", "physics"), (CompiledPeriod, "run", "compiled")]
 
 
 class Split:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -66,6 +67,16 @@ def _still(T: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return poses, np.zeros((n, 6)), poses
 
 
+class PeriodHook(Protocol):
+    """Called after periods of a carry (see :class:`CarryRunner`); acts only when due."""
+
+    def __call__(self) -> None: ...
+
+    def periods_left(self) -> int:
+        """The periods (at least 1) after which it may be due next."""
+        ...
+
+
 class CarryRunner:
     """Runs the phases on a :class:`Team` with a force source (one normal force per arm [N]) and an
     optional observer called once per period (for ground truth in simulation). ``tare`` zeroes the
@@ -76,7 +87,9 @@ class CarryRunner:
     ``observe`` is the recorder itself (no other per-period hook) and the team allows it, each
     period is one compiled call (:mod:`coopkin.carry_loop`), otherwise it runs in Python; both
     run the same compiled equations. ``deadline``: a ``time.perf_counter()`` time past which the
-    carry raises :class:`CarryTimeout`."""
+    carry raises :class:`CarryTimeout`. ``hook`` (a :class:`PeriodHook`, e.g. the camera's frames)
+    is called after every period in Python and after every compiled stretch, which ends at the
+    latest at the period its ``periods_left()`` names: it sees the world after the same periods."""
 
     def __init__(self, team: Team, params: GraspParams, forces: Callable[[], Sequence[float]],
                  observe: Callable[[], dict] | None = None,
@@ -93,6 +106,7 @@ class CarryRunner:
         self.log = CarryLog(len(team.members), squeeze_target=params.squeeze_force)
         self.truth = None
         self.deadline: float | None = None
+        self.hook: PeriodHook | None = None
         self._states: list = []  # the last clock sample of every arm
         self.t = 0.0
         self._compiled = None
@@ -176,6 +190,8 @@ class CarryRunner:
             out = self.observe()
             if self.truth is None:
                 lg.observed_rows.append(out)
+        if self.hook is not None:
+            self.hook()
 
     def _tick(self, phase: str, T_obj: np.ndarray, twist_obj: np.ndarray, standoffs: np.ndarray,
               rates: np.ndarray, forces: np.ndarray, T_obj_now: np.ndarray | None = None) -> None:
@@ -240,9 +256,13 @@ class CarryRunner:
             end = min(s.shape[0], done + STRETCH)
             if self._compiled is not None:
                 self._check_deadline()
+                if self.hook is not None:
+                    end = min(end, done + self.hook.periods_left())
                 ran, code = self._compiled.run(mode, k0 + done, s[done:end], ds[done:end], T[done:end],
                                                twist[done:end], T_now[done:end], phase)
                 done += ran
+                if self.hook is not None:
+                    self.hook()
                 if code == kernel.LOST:
                     self._contact_lost(int(self._compiled.status[1]), phase, self._compiled.monitor.last)
             else:

@@ -240,7 +240,9 @@ class CameraLoop:
     radius, the tracker's 2 cm search margin and one frame at its ``max_speed``, and
     :data:`WINDOW_MARGIN_PX`; every :data:`WHOLE_EVERY`-th frame and whenever the tracker has no
     pose, the whole image. A global localization the tracker runs while in doubt then searches
-    only the window."""
+    only the window. Without ``window`` every frame is simulated whole, and the self-filter (a
+    processing step, not the camera) blanks the arms in that same window only, the whole image on
+    those same frames and whenever the tracker runs a global localization (which reads it all)."""
 
     perception: Perception
     seed: int = 0
@@ -261,7 +263,8 @@ class CameraLoop:
         runner = cw.runner
         camera = SimDepthCamera(cw.world.mj_model, cw.world.mj_data, p.truth.T_world_camera, seed=self.seed)
         arms = SelfFilter(cw.world.mj_model, [a.name for a in p.plan.arms], T_cam, camera.K)
-        trk = ParticleTracker(p.model, VerifiedLocalizer(p.model), self.tracker)
+        filtered = _ArmFilter(arms, lambda: runner.log.q[-1], complete=not self.window)
+        trk = ParticleTracker(p.model, _FilteredLocalizer(p.model, filtered), self.tracker)
         trk.initialize(np.linalg.inv(T_cam) @ p.estimate.T_world_object, 0.0)
         reach = p.model.radius + 0.02 + trk.params.max_speed / camera.rate_hz
 
@@ -271,8 +274,7 @@ class CameraLoop:
                 return None
             return window_around(camera.K, T[:3, 3], reach, WINDOW_MARGIN_PX)
 
-        sim = _Relabelled(camera, T_cam, lambda depth, w: arms.apply(depth, runner.log.q[-1], w),
-                          window if self.window else None)
+        sim = _Relabelled(camera, T_cam, filtered, window, self.window)
         d, box_id = cw.world.mj_data, cw.world.mj_model.body("box").id
 
         def truth() -> np.ndarray:  # scores only
@@ -282,13 +284,7 @@ class CameraLoop:
             return runner.log.p_object_d[-1].copy() if len(runner.log.p_object_d) else box_start(p.plan)
 
         self.tap = FrameTap(sim, trk, truth, commanded, self.t_loss)
-        observe = runner.observe
-
-        def observe_and_track() -> dict:
-            self.tap(cw.world.time)
-            return observe()
-
-        runner.observe = observe_and_track
+        runner.hook = _FrameHook(self.tap, cw.world)
 
     def metrics(self) -> dict:
         """Grasp scores and, when tracked, the tracking figures."""
@@ -309,20 +305,77 @@ class CameraLoop:
         write_camera(log, track, self.perception.T_world_camera)
 
 
+class _FrameHook:
+    """The runner's hook (:class:`~coopkin.carry.PeriodHook`) that gives ``tap`` the world's
+    time [s]; due after the period that reaches its next camera tick."""
+
+    def __init__(self, tap: FrameTap, world) -> None:
+        self.tap, self.world = tap, world
+
+    def __call__(self) -> None:
+        self.tap(self.world.time)
+
+    def periods_left(self) -> int:
+        # the tap's own test: due once t + 1e-9 >= next_t
+        return max(1, int(np.ceil((self.tap.next_t - 1e-9 - self.world.time) / self.world.period)))
+
+
+class _ArmFilter:
+    """The self-filter of each frame's depth at the arms' last measured joints (``q()``, (arms,
+    6) [rad]), in the frame's window (None: whole); with ``complete``, :meth:`complete` blanks
+    the rest of the last frame filtered in a window when something reads all of it."""
+
+    def __init__(self, arms: SelfFilter, q, complete: bool) -> None:
+        self.arms, self.q, self.completes = arms, q, complete
+        self._last: tuple[np.ndarray, np.ndarray] | None = None  # (the output, its joints)
+
+    def __call__(self, depth: np.ndarray, window: Window | None) -> np.ndarray:
+        q = np.array(self.q(), dtype=float)
+        out = self.arms.apply(depth, q, window)
+        self._last = (out, q) if self.completes and window is not None else None
+        return out
+
+    def complete(self, depth: np.ndarray) -> np.ndarray:
+        """``depth`` self-filtered whole: the last frame's, completed (the filter is the same
+        at its pixels already filtered: it blanks by depth against the arms' rendering), or
+        ``depth`` itself when it is already whole or not that frame's."""
+        if self._last is None or depth is not self._last[0]:
+            return depth
+        out = self.arms.apply(depth, self._last[1])
+        self._last = None
+        return out
+
+
+class _FilteredLocalizer(VerifiedLocalizer):
+    """The localizer of ``model`` reading depth images the :class:`_ArmFilter` ``arms`` completes
+    first (its global search reads the whole image)."""
+
+    def __init__(self, model: ObjectModel, arms: _ArmFilter) -> None:
+        super().__init__(model)
+        self._arms = arms
+
+    def localize_depth(self, depth: np.ndarray, K, up: np.ndarray | None = None,
+                       mask: np.ndarray | None = None):
+        return super().localize_depth(self._arms.complete(depth), K, up, mask)
+
+
 class _Relabelled:
     """A simulated camera whose frames carry the estimated T_world_camera, not the true one, with
-    ``filter(depth, window)`` applied to each depth image; ``window(k)`` (optional) gives the part
-    of frame k to simulate (None: all of it); ``pixels`` counts the pixels simulated."""
+    ``filter(depth, window)`` applied to each depth image; ``window(k)`` gives the window of
+    frame k (None: none), simulated alone with ``simulate_window`` (else the whole frame is, and
+    the window is the filter's); ``pixels`` counts the pixels simulated."""
 
-    def __init__(self, camera: SimDepthCamera, T_world_camera: np.ndarray, filter, window=None) -> None:
+    def __init__(self, camera: SimDepthCamera, T_world_camera: np.ndarray, filter, window,
+                 simulate_window: bool) -> None:
         self.camera, self.T_world_camera, self.filter = camera, np.asarray(T_world_camera, float), filter
         self.rate_hz = camera.rate_hz
-        self.window, self.frames, self.pixels = window, 0, 0
+        self.window, self.simulate_window, self.frames, self.pixels = window, simulate_window, 0, 0
 
     def capture(self, t: float) -> DepthFrame:
-        w = self.window(self.frames) if self.window is not None else None
+        w = self.window(self.frames)
         self.frames += 1
         K = self.camera.K
-        self.pixels += K.width * K.height if w is None else w.width * w.height
-        f = self.camera.capture(t, window=w)
+        part = w if self.simulate_window else None
+        self.pixels += K.width * K.height if part is None else part.width * part.height
+        f = self.camera.capture(t, window=part)
         return DepthFrame(f.t, self.filter(f.depth, w), f.intrinsics, self.T_world_camera.copy())

@@ -42,47 +42,75 @@ class KinectNoise:
 
     def apply(self, depth: np.ndarray, theta: np.ndarray, z_min: float, z_max: float,
               rng: np.random.Generator) -> np.ndarray:
-        """Noisy, quantized depth (NaN = no return) from the true depth and incidence angles."""
+        """Noisy, quantized depth (NaN = no return) from the true depth and incidence angles; one
+        64-bit key drawn from ``rng`` seeds the frame's per-pixel draws."""
         if not self.enabled:
             out = depth.astype(np.float32).copy()
             out[~np.isfinite(out) | (out < z_min) | (out > z_max)] = np.nan
             return out
-        draws = rng.integers(0, 65536, size=(3, *depth.shape), dtype=np.uint16)
+        key = rng.integers(0, 2**64, dtype=np.uint64)
         return _apply_kernel(np.ascontiguousarray(depth, dtype=np.float32),
-                             np.ascontiguousarray(theta, dtype=np.float32), draws, NORMAL_QUANTILES,
+                             np.ascontiguousarray(theta, dtype=np.float32), key, NORMAL_QUANTILES,
                              self.a, self.b, self.z0,
                              self.c, self.lateral_px, self.lateral_angle, self.inv_depth_step,
                              np.radians(self.max_incidence_deg), z_min, z_max)
 
 
+#: splitmix64's increment and finalizer constants (Steele, Lea & Flood 2014).
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1, _MIX2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+
+
+@njit(cache=True, inline="always")
+def _draw(key, n):  # pragma: no cover - compiled
+    """The ``n``-th 64-bit draw of the counter-based generator keyed ``key`` (splitmix64 of
+    key + n golden-ratio increments): each pixel's own, in any order."""
+    x = key + np.uint64(n) * _GOLDEN
+    x = (x ^ (x >> np.uint64(30))) * _MIX1
+    x = (x ^ (x >> np.uint64(27))) * _MIX2
+    return x ^ (x >> np.uint64(31))
+
+
 @njit(cache=True, parallel=True)
-def _apply_kernel(depth, theta, draws, normal, a, b, z0, c, lat_px, lat_ang, step, max_inc, z_min,
+def _apply_kernel(depth, theta, key, normal, a, b, z0, c, lat_px, lat_ang, step, max_inc, z_min,
                   z_max):  # pragma: no cover - compiled
     """Per pixel: lateral resampling, axial noise, 1/z quantization, dropouts (see KinectNoise);
-    ``normal[draws]`` are the standard normal draws; rows in parallel (each pixel its own draws)."""
+    each pixel's three standard normal draws are ``normal`` at three 16-bit fields of its own
+    draw of the generator keyed ``key``. In float32, in three passes over the rows (in parallel),
+    so that the divisions and square roots of the first and the last run on whole vectors: each
+    pixel's lateral and axial sigma (NaN: no return there), the resampled noisy depth, its
+    quantization and range."""
     h, w = depth.shape
-    out = np.empty((h, w), dtype=np.float32)
-    cap = np.radians(89.0)
+    f32 = np.float32
+    ratio = np.empty((h, w), dtype=np.float32)  # th / (pi/2 - th), th capped at 89 deg
+    sigma = np.empty((h, w), dtype=np.float32)  # the axial sigma [m]; NaN beyond max_inc
+    cap, half_pi, max_th = f32(np.radians(89.0)), f32(HALF_PI), f32(max_inc)
+    a, b, z0, c = f32(a), f32(b), f32(z0), f32(c)
     for i in prange(h):
         for j in range(w):
-            z = depth[i, j]
-            if not np.isfinite(z):
-                out[i, j] = np.nan
-                continue
             th = min(theta[i, j], cap)
-            sig_l = lat_px + lat_ang * th / (HALF_PI - th)
-            ii = min(max(i + int(np.rint(normal[draws[0, i, j]] * sig_l)), 0), h - 1)
-            jj = min(max(j + int(np.rint(normal[draws[1, i, j]] * sig_l)), 0), w - 1)
-            z = depth[ii, jj]
-            th = min(theta[ii, jj], cap)
-            if not np.isfinite(z) or th > max_inc:
+            q = th / (half_pi - th)
+            z = depth[i, j]
+            ratio[i, j] = q
+            s = a + b * (z - z0) * (z - z0) + c * q * q / np.sqrt(z)
+            sigma[i, j] = s if theta[i, j] <= max_th else f32(np.nan)
+    out = np.empty((h, w), dtype=np.float32)
+    m16 = np.uint64(0xFFFF)
+    lat_px, lat_ang = f32(lat_px), f32(lat_ang)
+    for i in prange(h):
+        for j in range(w):
+            if not np.isfinite(depth[i, j]):
                 out[i, j] = np.nan
                 continue
-            sig_z = a + b * (z - z0) ** 2 + c / np.sqrt(z) * th * th / (HALF_PI - th) ** 2
-            z = z + normal[draws[2, i, j]] * sig_z
-            if z <= 0:
-                out[i, j] = np.nan
-                continue
-            z = 1.0 / (np.rint((1.0 / z) / step) * step)
-            out[i, j] = z if z_min <= z <= z_max else np.nan
+            r = _draw(key, i * w + j)
+            sig_l = lat_px + lat_ang * ratio[i, j]
+            ii = min(max(i + int(np.rint(normal[r & m16] * sig_l)), 0), h - 1)
+            jj = min(max(j + int(np.rint(normal[(r >> np.uint64(16)) & m16] * sig_l)), 0), w - 1)
+            out[i, j] = depth[ii, jj] + normal[(r >> np.uint64(32)) & m16] * sigma[ii, jj]
+    inv_step, step, lo, hi, one = f32(1.0 / step), f32(step), f32(z_min), f32(z_max), f32(1.0)
+    for i in prange(h):
+        for j in range(w):
+            z = out[i, j]
+            zq = one / (np.rint(inv_step / z) * step)
+            out[i, j] = zq if z > 0 and lo <= zq <= hi else f32(np.nan)
     return out
