@@ -171,3 +171,23 @@ def test_windows_are_clipped_to_the_image_and_bad_ones_refused():
     assert Window(101, 203, 157, 211).strided(2) == Window(50, 101, 79, 106)
     with pytest.raises(ConfigError, match="not inside"):
         Window(400, 0, 100, 10).intrinsics(Kf)
+
+
+def test_a_frame_filtered_in_a_window_is_completed_to_the_whole_filter(scene):
+    from coopkin.experiments.camera_loop import _ArmFilter
+
+    mj, d, T = scene
+    depth = DepthRenderer(mj, K).depth(d, T)
+    q = np.array([[d.qpos[mj.joint(f"{a}_joint{j + 1}").qposadr[0]] for j in range(6)]
+                  for a in ("arm1", "arm2")])
+    sf = SelfFilter(mj, ["arm1", "arm2"], T, K)
+    whole = sf.apply(depth, q)
+    arms = _ArmFilter(sf, lambda: q, complete=True)
+    part = arms(depth, Window(101, 203, 157, 211))
+    assert np.isnan(part).sum() < np.isnan(whole).sum()  # arms outside the window are still there
+    assert arms.complete(depth) is depth  # not the filtered frame: left as it is
+    np.testing.assert_array_equal(arms.complete(part), whole)
+    assert arms.complete(part) is part  # completed once
+    full = arms(depth, None)
+    np.testing.assert_array_equal(full, whole)
+    assert arms.complete(full) is full
