@@ -188,3 +188,43 @@ def test_the_grasp_yaw_is_the_symmetric_equivalent_nearest_the_cell_faces():
     assert np.degrees(yaw) == pytest.approx(-2.0, abs=1e-6)
     _, _, yaw = planar_pose(make_transform(rot_z(np.radians(88.0))), flat.symmetries, 0.0)  # not a cube
     assert np.degrees(yaw) == pytest.approx(88.0, abs=1e-6)
+
+
+def test_the_camera_sees_the_same_carry_whether_its_periods_run_compiled_or_in_python(tmp_path, monkeypatch):
+    # The frames are a hook of the runner: the compiled stretches end at each camera tick, so the
+    # tracker sees the world after the same periods as when every period runs in Python.
+    from coopkin import carry
+    from coopkin.cell.load import load_cell
+    from coopkin.experiments import camera_loop, dual_arm
+
+    (tmp_path / "cell.toml").write_text(GIVEN_CAMERA)
+    seen = camera_loop.perceive(load_cell(tmp_path / "cell.toml"), 4)
+    compiled = []
+
+    def run(label):
+        loop = camera_loop.CameraLoop(seen, 4)
+        m = dual_arm.carry(seen.plan, tmp_path / label, truth=seen.truth, camera=loop, figures=False,
+                           mcap=False, label="carry")
+        log = loop.tap.log
+        return m, log.t, [e if e is not None else np.full((4, 4), np.nan) for e in log.est], log.true
+
+    counted = carry.compiled_period
+
+    def spy(runner):
+        compiled.append(counted(runner))
+        return compiled[-1]
+
+    monkeypatch.setattr(carry, "compiled_period", spy)
+    a = run("compiled")
+    monkeypatch.setattr(carry, "compiled_period", lambda runner: None)
+    b = run("python")
+    assert compiled and compiled[0] is not None  # the first run was compiled
+    assert len(a[1]) > 100 and a[1] == b[1]
+    np.testing.assert_array_equal(np.array(a[2]), np.array(b[2]))
+    np.testing.assert_array_equal(np.array(a[3]), np.array(b[3]))
+
+    def untimed(m):
+        return {k: untimed(v) if isinstance(v, dict) else v for k, v in m.items()
+                if not any(w in k for w in ("time", "wall", "_ms", "real_time"))}
+
+    assert untimed(a[0]) == untimed(b[0])
