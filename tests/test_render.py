@@ -173,7 +173,7 @@ def test_windows_are_clipped_to_the_image_and_bad_ones_refused():
         Window(400, 0, 100, 10).intrinsics(Kf)
 
 
-def test_a_frame_filtered_in_a_window_is_completed_to_the_whole_filter(scene):
+def test_a_frame_filtered_in_a_window_is_completed_to_the_whole_filter_once(scene):
     from coopkin.experiments.camera_loop import _ArmFilter
 
     mj, d, T = scene
@@ -186,8 +186,9 @@ def test_a_frame_filtered_in_a_window_is_completed_to_the_whole_filter(scene):
     part = arms(depth, Window(101, 203, 157, 211))
     assert np.isnan(part).sum() < np.isnan(whole).sum()  # arms outside the window are still there
     assert arms.complete(depth) is depth  # not the filtered frame: left as it is
-    np.testing.assert_array_equal(arms.complete(part), whole)
-    assert arms.complete(part) is part  # completed once
+    done = arms.complete(part)
+    np.testing.assert_array_equal(done, whole)
+    assert arms.complete(part) is done  # completed once, for every reader of that frame
     full = arms(depth, None)
     np.testing.assert_array_equal(full, whole)
     assert arms.complete(full) is full

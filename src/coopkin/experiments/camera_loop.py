@@ -327,23 +327,23 @@ class _ArmFilter:
 
     def __init__(self, arms: SelfFilter, q, complete: bool) -> None:
         self.arms, self.q, self.completes = arms, q, complete
-        self._last: tuple[np.ndarray, np.ndarray] | None = None  # (the output, its joints)
+        self._last: list | None = None  # [the output, its joints, its completion or None]
 
     def __call__(self, depth: np.ndarray, window: Window | None) -> np.ndarray:
         q = np.array(self.q(), dtype=float)
         out = self.arms.apply(depth, q, window)
-        self._last = (out, q) if self.completes and window is not None else None
+        self._last = [out, q, None] if self.completes and window is not None else None
         return out
 
     def complete(self, depth: np.ndarray) -> np.ndarray:
-        """``depth`` self-filtered whole: the last frame's, completed (the filter is the same
-        at its pixels already filtered: it blanks by depth against the arms' rendering), or
+        """``depth`` self-filtered whole: the last frame's, completed once (the filter is the
+        same at its pixels already filtered: it blanks by depth against the arms' rendering), or
         ``depth`` itself when it is already whole or not that frame's."""
         if self._last is None or depth is not self._last[0]:
             return depth
-        out = self.arms.apply(depth, self._last[1])
-        self._last = None
-        return out
+        if self._last[2] is None:
+            self._last[2] = self.arms.apply(depth, self._last[1])
+        return self._last[2]
 
 
 class _FilteredLocalizer(VerifiedLocalizer):
