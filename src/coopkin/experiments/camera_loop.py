@@ -40,6 +40,7 @@ from ..vision.self_filter import SelfFilter
 from ..vision.sim_camera import SimDepthCamera
 from ..vision.tracker import ParticleTracker, TrackerParams
 from ..vision.verified import VerifiedLocalizer
+from ..vision.verify import VerifyParams
 
 if TYPE_CHECKING:
     from ..cell.world import CarryWorld
@@ -241,8 +242,10 @@ class CameraLoop:
     :data:`WINDOW_MARGIN_PX`; every :data:`WHOLE_EVERY`-th frame and whenever the tracker has no
     pose, the whole image. A global localization the tracker runs while in doubt then searches
     only the window. Without ``window`` every frame is simulated whole, and the self-filter (a
-    processing step, not the camera) blanks the arms in that same window only, the whole image on
-    those same frames and whenever the tracker runs a global localization (which reads it all)."""
+    processing step, not the camera) blanks the arms in that window widened by the reach of the
+    tracker's checks (:class:`~coopkin.vision.verify.VerifyParams`: the measured points they
+    weigh around the model), the whole image on those same frames and whenever the tracker runs
+    a global localization (which reads it all)."""
 
     perception: Perception
     seed: int = 0
@@ -267,6 +270,8 @@ class CameraLoop:
         trk = ParticleTracker(p.model, _FilteredLocalizer(p.model, filtered), self.tracker)
         trk.initialize(np.linalg.inv(T_cam) @ p.estimate.T_world_object, 0.0)
         reach = p.model.radius + 0.02 + trk.params.max_speed / camera.rate_hz
+        if not self.window:  # the self-filter's window also covers the band the checks read
+            reach += VerifyParams().reach
 
         def window(k: int) -> Window | None:  # from the tracker's estimate only
             T = trk.estimate
