@@ -26,11 +26,15 @@ import numpy as np
 
 from coopkin.vision.localize import Localizer
 from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, judge, render, sample_scene
-from coopkin.vision.verified import VerifiedLocalizer, VerifiedParams, decide
+from coopkin.vision.verified import Rival, VerifiedLocalizer, VerifiedParams, decide_rivals
 
 CALIBRATION_SEED0 = 10_000
 #: Candidate thresholds of the paired evidence test (1e9: never decisive).
 Z_GRID = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 1e9)
+#: Candidate depths [m] beyond which margin and evidence bounds grow with depth (1e9: never).
+FAR_GRID = (1.0, 1.5, 2.0, 1e9)
+#: Candidate look-alike evidence that makes a close rival elsewhere another object (1e9: never).
+OTHER_GRID = (0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 1e9)
 
 
 def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
@@ -45,14 +49,37 @@ def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
         rec.update(judge(scene, res.status, res.T_camera_object, model.symmetries), time_s=res.time_s,
                    score=res.score)
         return rec
-    res = VerifiedLocalizer(model).localize(frame, use_pose=use_pose)
+    loc = VerifiedLocalizer(model)
+    res = loc.localize(frame, use_pose=use_pose)
     best = judge(scene, "ok", res.best.T_camera_object if res.best else None, model.symmetries)
     close = best["position_error_mm"] <= RIGHT_MM and best["rotation_error_deg"] <= RIGHT_DEG
     rec.update(judge(scene, res.status, res.T_camera_object, model.symmetries), time_s=res.time_s,
                score=res.score, coverage=res.coverage, rival=res.rival_score, rival_z=res.rival_z,
                rival_same=res.rival_same, rival_rate_z=res.rival_rate_z, best_close=bool(close),
-               explained=res.best.explained if res.best else 0.0)
+               explained=res.best.explained if res.best else 0.0, depth_m=res.depth_m,
+               rival_other_z=res.rival_other_z, rivals=[list(r[:5]) for r in res.rivals],
+               hypotheses=hypotheses(scene, loc, res))
     return rec
+
+
+def hypotheses(scene, loc: VerifiedLocalizer, res, keep: int = 8) -> list[dict]:
+    """Diagnostics of the best-scored hypotheses (scoring only: which solid each sits on, from the
+    truth): score, coverage, explained fraction, cluster, whether it is another pose of the best's
+    object, its errors to the object and the distance to the nearest distractor's centre [mm]."""
+    T_cw = np.linalg.inv(scene.T_world_camera)
+    centres = [(T_cw @ d.T_world)[:3, 3] for d in scene.distractors]
+    out = []
+    for h in res.hypotheses[:keep]:
+        j = judge(scene, "ok", h.T_camera_object, loc.model.symmetries)
+        c = h.T_camera_object[:3, :3] @ loc.renderer.centre + h.T_camera_object[:3, 3]
+        dd = [1e3 * float(np.linalg.norm(c - x)) for x in centres]
+        out.append({"score": h.verdict.score, "coverage": h.verdict.coverage, "explained": h.explained,
+                    "cluster": h.cluster, "against": h.verdict.against, "agree": h.verdict.agree,
+                    "same": bool(res.best is not None and not loc._apart(h, res.best)),
+                    "err_mm": j["position_error_mm"], "err_deg": j["rotation_error_deg"],
+                    "z_m": float(c[2]), "distractor_mm": min(dd) if dd else None,
+                    "distractor": int(np.argmin(dd)) if dd else None})
+    return out
 
 
 def summary(recs: list[dict]) -> dict:
@@ -72,32 +99,43 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
     """Thresholds with the most right answers on the calibration trials among those whose false ok
     stay within ``budget`` (the issue's 0.5 %; when none do, the fewest false ok first), then the
     fewest false ok (ties towards the stricter setting); the rule is :func:`decide`'s, evaluated
-    on all trials at once."""
-    col = {k: np.array([r[k] for r in recs], dtype=float)
-           for k in ("score", "coverage", "rival", "rival_z", "rival_rate_z")}
-    same = np.array([r["rival_same"] for r in recs])
+    on all trials at once (every pair of evidence bounds in one array)."""
+    col = {k: np.array([r[k] for r in recs], dtype=float) for k in ("score", "coverage", "depth_m")}
     amb_truth = np.array([r["expected"] == "ambiguous" for r in recs])
     close_ok = np.array([r["best_close"] for r in recs])
     allowed = int(np.floor(budget * len(recs) + 1e-9))
+    # One slot per kind of rival (the same object's other pose, an object elsewhere); none: score 0.
+    slot = {same: np.array([next((x for x in r["rivals"] if x[1] == same), [0.0, same, 0.0, 0.0, 0.0])
+                            for r in recs], dtype=float) for same in (True, False)}
+    z = np.array(Z_GRID)
+    bound = {True: z[:, None, None], False: z[None, :, None]}  # (decisive_z, elsewhere, trial)
     best = None
     grid = itertools.product(np.arange(0.85, 0.996, 0.005), np.arange(0.0, 0.101, 0.01), (0.2, 0.3, 0.4, 0.5),
-                             (0.85, 0.9, 1.01))
-    for ok_score, margin, cov, floor in grid:
+                             (0.85, 0.9, 1.01), FAR_GRID, OTHER_GRID)
+    for ok_score, margin, cov, floor, far_m, other_z in grid:
         found = (col["score"] >= ok_score) & (col["coverage"] >= cov)
-        close = (col["rival"] >= col["score"] - margin) | (col["rival"] >= floor)
-        for z, z_else in itertools.product(Z_GRID, Z_GRID):
-            evidence = np.where(same, col["rival_z"], col["rival_rate_z"])
-            amb = found & close & (evidence < np.where(same, z, z_else))
-            ok = found & ~amb
-            right = int(np.sum(np.where(amb_truth, amb, ok & close_ok)))
-            false_ok = int(np.sum(ok & (amb_truth | ~close_ok)))
-            key = (-max(false_ok - allowed, 0), right, -false_ok, margin, ok_score, -floor, z, z_else)
-            if best is None or key > best[0]:
-                best = (key, {"ok_score": round(float(ok_score), 3),
-                              "ambiguity_margin": round(float(margin), 3), "min_coverage": cov,
-                              "rival_floor": floor, "decisive_z": z,
-                              "decisive_z_elsewhere": z_else, "right": right / len(recs),
-                              "false_ok": false_ok / len(recs)})
+        far = np.maximum(1.0, col["depth_m"] / far_m)
+        amb = np.zeros((len(z), len(z), len(recs)), dtype=bool)
+        for same, x in slot.items():  # decide_rivals: ambiguous when any rival is
+            close = (x[:, 0] >= col["score"] - far * margin) | (x[:, 0] >= floor)
+            if not same:
+                close &= x[:, 4] < other_z
+            amb |= close & (x[:, 3 - same] < far * bound[same])
+        amb &= found
+        ok = found & ~amb
+        right = np.sum(np.where(amb_truth, amb, ok & close_ok), axis=-1)
+        false_ok = np.sum(ok & (amb_truth | ~close_ok), axis=-1)
+        rank = -np.maximum(false_ok - allowed, 0) * 1e6 + right * 1e3 - false_ok
+        flat = int(np.argmax(rank[::-1, ::-1]))  # ties: the largest bounds
+        i, j = len(z) - 1 - flat // len(z), len(z) - 1 - flat % len(z)
+        r, f = int(right[i, j]), int(false_ok[i, j])
+        key = (-max(f - allowed, 0), r, -f, margin, ok_score, -floor, -far_m, other_z, z[i], z[j])
+        if best is None or key > best[0]:
+            best = (key, {"ok_score": round(float(ok_score), 3), "ambiguity_margin": round(float(margin), 3),
+                          "min_coverage": cov, "rival_floor": floor, "decisive_z": float(z[i]),
+                          "decisive_z_elsewhere": float(z[j]), "far_m": far_m, "other_object_z": other_z,
+                          "right": r / len(recs),
+                          "false_ok": f / len(recs)})
     return best[1]
 
 
@@ -171,11 +209,11 @@ def rescore(a: argparse.Namespace) -> None:
     recs = [by_seed[s] for s in sorted(by_seed)]
     cal = json.loads(a.thresholds.read_text())["calibration"] if a.thresholds else {}
     keys = ("ok_score", "ambiguity_margin", "min_coverage", "rival_floor", "decisive_z",
-            "decisive_z_elsewhere")
+            "decisive_z_elsewhere", "far_m", "other_object_z")
     p = replace(VerifiedParams(), **{k: cal[k] for k in keys if k in cal})
     for r in recs:
-        r["status"] = decide(r["score"], r["coverage"], r["rival"], p, r.get("rival_z", 0.0),
-                             r.get("rival_same", False), r.get("rival_rate_z", 0.0))
+        r["status"] = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p,
+                                    r["depth_m"])[0]
         ok = r["status"] == "ok"
         amb = r["expected"] == "ambiguous"
         r["right"] = (r["status"] == "ambiguous") if amb else (ok and r["best_close"])
