@@ -4,6 +4,8 @@ the model's symmetries) aligned with the cluster's footprint rectangle and resti
 
 from __future__ import annotations
 
+import itertools
+
 import cv2
 import numpy as np
 import open3d as o3d
@@ -21,20 +23,24 @@ def distinct_turns(symmetries: np.ndarray) -> np.ndarray:
 
 
 def support_plane(pcd: o3d.geometry.PointCloud, distance: float, up: np.ndarray | None = None,
-                  max_tilt_deg: float = 20.0, tries: int = 3) -> tuple[np.ndarray | None, np.ndarray]:
+                  max_tilt_deg: float = 20.0, tries: int = 3,
+                  sample: int = 5000) -> tuple[np.ndarray | None, np.ndarray]:
     """The support plane (n, d), n.p + d = 0 with n towards the camera, and its inlier indices:
-    the largest plane, or with ``up`` known the largest one within ``max_tilt_deg`` of horizontal."""
-    rest = np.arange(len(pcd.points))
-    cur = pcd
+    the largest plane, or with ``up`` known the largest one within ``max_tilt_deg`` of horizontal.
+    RANSAC runs on ``sample`` points drawn with a fixed seed (a plane has thousands; RANSAC's cost
+    grows with the points), the least-squares refit on all of them."""
+    points = np.asarray(pcd.points)
+    rest = np.arange(len(points))
+    rng = np.random.default_rng(0)
     for _ in range(tries):
-        if len(cur.points) < 50:
+        if rest.size < 50:
             break
-        model, inl = cur.segment_plane(distance, 3, 300)
-        model, inl = _refit(np.asarray(cur.points), np.asarray(model, dtype=float), distance)
+        drawn = rest if rest.size <= sample else np.sort(rng.choice(rest, sample, replace=False))
+        model, _ = pcd.select_by_index(drawn).segment_plane(distance, 3, 300)
+        model, inl = _refit(points[rest], np.asarray(model, dtype=float), distance)
         if up is None or abs(model[:3] @ up) >= np.cos(np.radians(max_tilt_deg)):
-            return model, rest[np.asarray(inl)]
+            return model, rest[inl]
         rest = np.delete(rest, inl)
-        cur = cur.select_by_index(inl, invert=True)
     return None, np.zeros(0, dtype=int)
 
 
@@ -78,12 +84,15 @@ def footprint(points: np.ndarray, plane: np.ndarray, noise: float = 0.0) -> tupl
 
 
 def resting_poses(model: ObjectModel, turns: np.ndarray, points: np.ndarray, plane: np.ndarray,
-                  slack: float, noise: float = 0.0) -> list[np.ndarray]:
+                  slack: float, noise: float = 0.0, anchor: float = 0.02) -> list[list[np.ndarray]]:
     """T_camera_object for each turn: the model's axes along the footprint rectangle of ``points``
     (camera frame) on the plane and the normal, its bottom on the plane, its footprint centred on
     the rectangle's. Turns whose footprint or height is smaller than what is seen by more than
     ``slack`` [m] are left out. Points less than ``2 noise`` [m] above the plane (where the plane's
-    own noisy points join the cluster) do not count for the footprint."""
+    own noisy points join the cluster) do not count for the footprint. One list per turn: the
+    centred pose first, then, along a rectangle axis where the model is longer than what is seen by
+    more than ``anchor`` [m] (an occluder or the image border hides one end, and ICP cannot slide
+    a face along itself), the poses with either end of the model at the rectangle's."""
     R0, centre, seen = footprint(points, plane, noise)
     slack = slack + 2 * noise
     out = []
@@ -96,9 +105,15 @@ def resting_poses(model: ObjectModel, turns: np.ndarray, points: np.ndarray, pla
             continue
         if seen[2] > size[2] + slack:
             continue
-        T = np.eye(4)
-        T[:3, :3] = R0 @ A
         mid = 0.5 * (lo + hi)
-        T[:3, 3] = centre - R0 @ np.array([mid[0], mid[1], lo[2]])
-        out.append(T)
+        base = centre - R0 @ np.array([mid[0], mid[1], lo[2]])
+        short = 0.5 * np.maximum(size[:2] - seen[:2], 0.0)
+        shifts = [(0.0, s, -s) if 2 * s > anchor else (0.0,) for s in short]
+        group = []
+        for s1, s2 in itertools.product(*shifts):
+            T = np.eye(4)
+            T[:3, :3] = R0 @ A
+            T[:3, 3] = base + s1 * R0[:, 0] + s2 * R0[:, 1]
+            group.append(T)
+        out.append(group)
     return out

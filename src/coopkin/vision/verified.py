@@ -82,10 +82,13 @@ class VerifiedParams:
     cluster_eps: float = 0.02
     cluster_min_points: int = 15
     max_clusters: int = 8
+    max_segments: int = 12
     split_eps: float = 0.012
     max_unions: int = 4
     slack: float = 0.03
     prescore_keep: int = 3
+    anchor_segments: int = 4
+    anchor_turns: int = 3
     prescore_rays: int = 1000
     icp_iterations: int = 20
     resting: bool = True
@@ -180,12 +183,16 @@ class VerifiedLocalizer:
             return Verified("empty frame", None, 0.0, 0.0, 0.0, time.perf_counter() - t0, 0, None)
         pcd = to_o3d(pts).voxel_down_sample(p.voxel)
         plane, on_plane = support_plane(pcd, p.plane_distance, up)
-        cand = self._clusters(pcd, plane, on_plane)
+        cand = self._clusters(pcd, plane, on_plane) if plane is not None else []
         clouds = [np.asarray(c.points) for c in cand]
         masks = [segment_mask(P, K, p.voxel * p.stride) for P in clouds]
+        tols = [float(self.renderer.params.tolerance(np.array(np.median(P[:, 2])))) for P in clouds]
+        starts = self._starts(clouds, plane, depth, K, masks, tols)
+        # An occluded object looks smaller than a look-alike: the segments the model fits best go on.
+        order = sorted(range(len(cand)), key=lambda k: -max((s for s, _ in starts[k]), default=0.0))
         hyps = []
-        for k, cluster in enumerate(cand):
-            hyps += self._hypotheses(cluster, plane, depth, K, k, masks, clouds)
+        for k in order[: p.max_clusters]:
+            hyps += self._hypotheses(cand[k], plane, depth, K, k, masks, clouds, tols[k], starts[k])
         out = self._decide(hyps, plane, 0.0, depth, K)
         return out._replace(time_s=time.perf_counter() - t0)
 
@@ -206,12 +213,11 @@ class VerifiedLocalizer:
         # An occluder in front may cut the object in two: neighbouring segments that fit together.
         pairs = []
         for (_, a), (_, b) in itertools.combinations(fit, 2):
-            if len(pairs) < p.max_unions and self._fits(a + b, plane) is not None:
-                gap = np.linalg.norm(np.asarray(a.points).mean(0) - np.asarray(b.points).mean(0))
-                if gap < self.diag:
-                    pairs.append((abs(self._fits(a + b, plane) - self.diag), a + b))
+            gap = np.linalg.norm(np.asarray(a.points).mean(0) - np.asarray(b.points).mean(0))
+            if len(pairs) < p.max_unions and gap < self.diag and (size := self._fits(a + b, plane)):
+                pairs.append((abs(size - self.diag), a + b))
         out = sorted(fit + pairs, key=lambda x: x[0])
-        return [c for _, c in out[: p.max_clusters]]
+        return [c for _, c in out[: p.max_segments]]
 
     def _fits(self, c: o3d.geometry.PointCloud, plane: np.ndarray | None) -> float | None:
         """The seen size of a segment [m] when a part of the object seen from one side could span
@@ -255,21 +261,35 @@ class VerifiedLocalizer:
                 seg |= masks[j]
         return seg
 
-    def _hypotheses(self, cluster: o3d.geometry.PointCloud, plane: np.ndarray | None, depth: np.ndarray,
-                    K: Intrinsics, k: int, masks: list[np.ndarray],
-                    clouds: list[np.ndarray]) -> list[Hypothesis]:
+    def _starts(self, clouds: list[np.ndarray], plane: np.ndarray, depth: np.ndarray, K: Intrinsics,
+                masks: list[np.ndarray], tols: list[float]) -> list[list[tuple[float, np.ndarray]]]:
+        """Per segment, the ``prescore_keep`` resting poses that verify best on ``prescore_rays``
+        pixels, with those scores: the centred pose of every turn, and for the ``anchor_segments``
+        segments with the best of those, the end-anchored poses of their ``anchor_turns`` best
+        turns."""
         p = self.params
-        if plane is None:
-            return []
-        pts = np.asarray(cluster.points)
-        z = float(np.median(pts[:, 2]))
-        tol = float(self.renderer.params.tolerance(np.array(z)))
-        starts = resting_poses(self.model, self.turns, pts, plane, p.slack, tol)
-        seg = masks[k]
-        pre = sorted(starts, key=lambda T: -verify(self.renderer, depth, K, T, plane, p.prescore_rays,
-                                                   seg).score)
+
+        def pre(T: np.ndarray, k: int) -> float:
+            return verify(self.renderer, depth, K, T, plane, p.prescore_rays, masks[k]).score
+
+        groups = [resting_poses(self.model, self.turns, P, plane, p.slack, tol)
+                  for P, tol in zip(clouds, tols, strict=True)]
+        scored = [sorted(((pre(g[0], k), i) for i, g in enumerate(gs)), reverse=True)
+                  for k, gs in enumerate(groups)]
+        poses = [[(s, groups[k][i][0]) for s, i in sc] for k, sc in enumerate(scored)]
+        best = sorted(range(len(clouds)), key=lambda k: -max(scored[k], default=(0.0, 0))[0])
+        for k in best[: p.anchor_segments]:
+            poses[k] += [(pre(T, k), T) for _, i in scored[k][: p.anchor_turns] for T in groups[k][i][1:]]
+        return [sorted(ps, key=lambda x: -x[0])[: p.prescore_keep] for ps in poses]
+
+    def _hypotheses(self, cluster: o3d.geometry.PointCloud, plane: np.ndarray, depth: np.ndarray,
+                    K: Intrinsics, k: int, masks: list[np.ndarray], clouds: list[np.ndarray], tol: float,
+                    starts: list[tuple[float, np.ndarray]]) -> list[Hypothesis]:
+        """Each start refined by ICP on the segment, set down on the plane and verified."""
+        p = self.params
+        pts = clouds[k]
         out = []  # point-to-plane ICP uses the model's normals (none needed on the cluster)
-        for T in pre[: p.prescore_keep]:
+        for _, T in starts:
             T_oc = transform_inverse(T)
             for dist in (3 * tol, tol):
                 res = _REG.registration_icp(cluster, self.model_pcd, dist, T_oc,

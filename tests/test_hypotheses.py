@@ -1,0 +1,69 @@
+"""Pose hypotheses of global localization: the support plane, resting poses anchored at a seen end."""
+
+import numpy as np
+import open3d as o3d
+
+from coopkin.vision.hypotheses import distinct_turns, resting_poses, support_plane
+from coopkin.vision.model import box_model
+from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, judge, render, sample_scene
+from coopkin.vision.verified import VerifiedLocalizer
+
+SIZE = (0.10, 0.25, 0.08)
+
+
+def _box_faces(y_max: float, spacing: float = 0.004) -> np.ndarray:
+    """Points of the top face and the -x side of a SIZE box centred above the origin on z = 0,
+    with nothing seen beyond ``y_max`` (an occluder hides that end)."""
+    hx, hy, hz = np.divide(SIZE, 2)
+    x, y = np.meshgrid(np.arange(-hx, hx, spacing), np.arange(-hy, y_max, spacing))
+    top = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, 2 * hz)])
+    y, z = np.meshgrid(np.arange(-hy, y_max, spacing), np.arange(spacing, 2 * hz, spacing))
+    side = np.column_stack([np.full(y.size, -hx), y.ravel(), z.ravel()])
+    return np.vstack([top, side])
+
+
+def _centre_errors(poses: list[list[np.ndarray]]) -> np.ndarray:
+    """Distance [m] of each pose's box centre from the true one (0, 0, SIZE[2] / 2)."""
+    return np.array([np.linalg.norm(T[:3, 3] - [0.0, 0.0, SIZE[2] / 2]) for g in poses for T in g])
+
+
+def test_a_box_cut_by_an_occluder_gets_a_start_at_its_seen_end():
+    model = box_model(SIZE)
+    turns = distinct_turns(model.symmetries)
+    plane = np.array([0.0, 0.0, 1.0, 0.0])
+    cut = _box_faces(y_max=0.04)  # 85 mm of the 250 mm hidden
+    anchored = resting_poses(model, turns, cut, plane, slack=0.03)
+    centred = resting_poses(model, turns, cut, plane, slack=0.03, anchor=1.0)
+    assert all(len(g) == 1 for g in centred)
+    assert _centre_errors(centred).min() > 0.03  # the centred start is half the hidden length off
+    assert _centre_errors(anchored).min() < 0.004
+    whole = resting_poses(model, turns, _box_faces(y_max=0.125), plane, slack=0.03)
+    assert _centre_errors(whole).min() < 0.004
+
+
+def test_the_support_plane_is_found_from_a_sample_and_refitted_on_every_point():
+    rng = np.random.default_rng(3)
+    table = np.column_stack([rng.uniform(-0.8, 0.8, (60000, 2)), rng.normal(0.0, 0.003, 60000)])
+    box = _box_faces(y_max=0.125) + [0.1, 0.2, 0.0]
+    tilt = o3d.geometry.get_rotation_matrix_from_xyz([0.4, 0.1, 0.0])
+    pts = np.vstack([table, box]) @ tilt.T + [0.0, 0.0, 1.5]
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    up = tilt @ [0.0, 0.0, -1.0]  # the camera at the origin looks at the table from above
+    a, inl = support_plane(pcd, 0.012, up)
+    b, inl_b = support_plane(pcd, 0.012, up)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(inl, inl_b)
+    assert np.degrees(np.arccos(min(1.0, a[:3] @ up))) < 0.2
+    assert abs(a[:3] @ [0.0, 0.0, 1.5] + a[3]) < 1e-3  # the table's centre is on it
+    assert np.count_nonzero(inl < 60000) > 0.99 * 60000 and np.count_nonzero(inl >= 60000) < 0.1 * len(box)
+
+
+def test_an_occluded_box_smaller_in_view_than_its_lookalikes_is_found():
+    # Seed 2: a 0.10 x 0.27 x 0.10 m box 1.9 m away with a fifth hidden: centred on what is seen,
+    # ICP stayed 21 mm off along the hidden length (main at da9ebc9: "object not found").
+    scene = sample_scene(2)
+    model = scene.model()
+    res = VerifiedLocalizer(model).localize(render(scene))
+    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    assert j["right"], (res.status, j)
+    assert j["position_error_mm"] <= RIGHT_MM and j["rotation_error_deg"] <= RIGHT_DEG
