@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import open3d as o3d
 
+from .camera import Intrinsics
 from .model import ObjectModel, axis_turns
 
 
@@ -61,22 +62,44 @@ def _refit(points: np.ndarray, model: np.ndarray, distance: float, rounds: int =
     return model, inl
 
 
-def footprint(points: np.ndarray, plane: np.ndarray, noise: float = 0.0) -> tuple[np.ndarray, np.ndarray,
-                                                                               np.ndarray]:
+def _plane_axes(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit axes spanning the plane of normal ``n``."""
+    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(n, e1)
+
+
+def face_yaw(normals: np.ndarray, plane: np.ndarray, min_faces: int = 10) -> float | None:
+    """The direction [rad, from :func:`_plane_axes`' first axis, modulo 90 deg] of the vertical
+    faces seen, from the points' ``normals`` (either sign) within 37 deg of horizontal, each
+    weighted by its horizontal length: a box's side faces give its axes directly, where the
+    footprint of a segment cut by an occluder or seen from low down does not. None with fewer than
+    ``min_faces`` such normals."""
+    e1, e2 = _plane_axes(plane[:3])
+    h1, h2 = normals @ e1, normals @ e2
+    w = np.hypot(h1, h2)
+    side = w > 0.8
+    if np.count_nonzero(side) < min_faces:
+        return None
+    return float(np.angle(np.sum(w[side] * np.exp(4j * np.arctan2(h2[side], h1[side])))) / 4)
+
+
+def footprint(points: np.ndarray, plane: np.ndarray, noise: float = 0.0,
+              yaw: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The frame R0 (columns: the footprint rectangle's axes on the plane, then the plane's normal),
     the rectangle's centre on the plane (camera frame) and the seen extents (length, width,
-    height) [m] of camera-frame ``points`` standing on ``plane``. Points less than ``2 noise`` [m]
+    height) [m] of camera-frame ``points`` standing on ``plane``; the rectangle is the least-area
+    one, or the one at ``yaw`` (:func:`face_yaw`) when given. Points less than ``2 noise`` [m]
     above the plane (where the plane's own noisy points join the cluster) do not count for the
     footprint; extents are robust percentiles (depth noise spreads the points along the rays)."""
     n = plane[:3]
-    e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
+    e1, e2 = _plane_axes(n)
     height = points @ n + plane[3]
     high = points[height > 2 * noise] if np.count_nonzero(height > 2 * noise) >= 10 else points
-    uv = np.column_stack([high @ e1, high @ e2]).astype(np.float32)
-    a = np.radians(cv2.minAreaRect(uv)[2])
-    a1 = np.cos(a) * e1 + np.sin(a) * e2
+    if yaw is None:
+        uv = np.column_stack([high @ e1, high @ e2]).astype(np.float32)
+        yaw = np.radians(cv2.minAreaRect(uv)[2])
+    a1 = np.cos(yaw) * e1 + np.sin(yaw) * e2
     R0 = np.column_stack([a1, np.cross(n, a1), n])
     lo, hi = np.percentile(high @ R0[:, :2], [2, 98], axis=0)
     seen = np.array([*(hi - lo), float(np.percentile(height, 99))])
@@ -84,20 +107,35 @@ def footprint(points: np.ndarray, plane: np.ndarray, noise: float = 0.0) -> tupl
 
 
 def resting_poses(model: ObjectModel, turns: np.ndarray, points: np.ndarray, plane: np.ndarray,
-                  slack: float, noise: float = 0.0, anchor: float = 0.02) -> list[list[np.ndarray]]:
+                  slack: float, noise: float = 0.0, anchor: float = 0.02, normals: np.ndarray | None = None,
+                  yaw_deg: float = 3.0,
+                  view: tuple[np.ndarray, Intrinsics] | None = None) -> list[list[np.ndarray]]:
     """T_camera_object for each turn: the model's axes along the footprint rectangle of ``points``
     (camera frame) on the plane and the normal, its bottom on the plane, its footprint centred on
-    the rectangle's. Turns whose footprint or height is smaller than what is seen by more than
-    ``slack`` [m] are left out. Points less than ``2 noise`` [m] above the plane (where the plane's
-    own noisy points join the cluster) do not count for the footprint. One list per turn: the
-    centred pose first, then, along a rectangle axis where the model is longer than what is seen by
-    more than ``anchor`` [m] (an occluder or the image border hides one end, and ICP cannot slide
-    a face along itself), the poses with either end of the model at the rectangle's."""
-    R0, centre, seen = footprint(points, plane, noise)
+    the rectangle's; with the points' ``normals`` also along the rectangle at the side faces' yaw
+    (:func:`face_yaw`) when it differs from the least-area one's by more than ``yaw_deg``. Turns
+    whose footprint or height is smaller than what is seen by more than ``slack`` [m] are left out.
+    Points less than ``2 noise`` [m] above the plane (where the plane's own noisy points join the
+    cluster) do not count for the footprint. One list per turn and rectangle: the centred pose
+    first, then, along a rectangle axis where the model is longer than what is seen by more than
+    ``anchor`` [m] (an occluder or the image border hides one end, and ICP cannot slide a face
+    along itself), the poses with either end of the model at the rectangle's; with the ``view``
+    (depth image [m], intrinsics) an end that the image shows the object ends at
+    (:func:`open_ends`) anchors the first pose there instead, and the other end is not tried."""
+    rects = [footprint(points, plane, noise)]
+    yaw = face_yaw(normals, plane) if normals is not None else None
+    if yaw is not None:
+        e1, e2 = _plane_axes(plane[:3])
+        a = rects[0][0][:, 0]
+        d = (yaw - np.arctan2(a @ e2, a @ e1)) % (np.pi / 2)
+        if np.degrees(min(d, np.pi / 2 - d)) > yaw_deg:
+            rects.append(footprint(points, plane, noise, yaw))
+    ends = {R0.tobytes(): np.ones((2, 2), dtype=bool) if view is None
+            else open_ends(points, R0, plane, *view, max(noise, 0.01)) for R0, _, _ in rects}
     slack = slack + 2 * noise
     out = []
     V = model.vertices
-    for A in turns:
+    for (R0, centre, seen), A in itertools.product(rects, turns):
         local = V @ A.T
         lo, hi = local.min(axis=0), local.max(axis=0)
         size = hi - lo
@@ -108,12 +146,50 @@ def resting_poses(model: ObjectModel, turns: np.ndarray, points: np.ndarray, pla
         mid = 0.5 * (lo + hi)
         base = centre - R0 @ np.array([mid[0], mid[1], lo[2]])
         short = 0.5 * np.maximum(size[:2] - seen[:2], 0.0)
-        shifts = [(0.0, s, -s) if 2 * s > anchor else (0.0,) for s in short]
+        # A seen end where the object ends (open False) anchors it; two ends that may hide more
+        # give the centred pose first, then either end.
+        first, more = [], []
+        for s, (lo_open, hi_open) in zip(short, ends[R0.tobytes()], strict=True):
+            if 2 * s <= anchor or not (lo_open or hi_open):
+                first.append(0.0)
+                more.append((0.0,))
+            elif lo_open and hi_open:
+                first.append(0.0)
+                more.append((0.0, s, -s))
+            else:
+                first.append(-s if lo_open else s)
+                more.append((first[-1],))
         group = []
-        for s1, s2 in itertools.product(*shifts):
+        for s1, s2 in [tuple(first)] + [m for m in itertools.product(*more) if m != tuple(first)]:
             T = np.eye(4)
             T[:3, :3] = R0 @ A
             T[:3, 3] = base + s1 * R0[:, 0] + s2 * R0[:, 1]
             group.append(T)
         out.append(group)
+    return out
+
+
+def open_ends(points: np.ndarray, R0: np.ndarray, plane: np.ndarray, depth: np.ndarray, K: Intrinsics,
+              tol: float, step: float = 0.02, edge: float = 0.01) -> np.ndarray:
+    """(2, 2) bool: whether the low and the high end of camera-frame ``points`` along each of the
+    rectangle axes R0[:, 0] and R0[:, 1] may hide more of the object. Each point within ``edge``
+    [m] of an end looks ``step`` [m] beyond it in the depth image: no return, the image border or
+    something nearer than the object would be there, off the support ``plane``, may hide it; the
+    support plane, or something behind where the object would be (beyond ``tol`` [m]), shows that
+    it ends. An end is open when most of its points say so."""
+    out = np.zeros((2, 2), dtype=bool)
+    h, w = depth.shape
+    for i in range(2):
+        c = points @ R0[:, i]
+        lo, hi = np.percentile(c, [2, 98])
+        for j, (sel, sign) in enumerate(((c <= lo + edge, -1.0), (c >= hi - edge, 1.0))):
+            q = points[sel] + sign * step * R0[:, i]
+            u, v = K.project(q)
+            inside = (u >= 0) & (u < w) & (v >= 0) & (v < h) & (q[:, 2] > 0)
+            m = np.full(q.shape[0], np.nan)
+            m[inside] = depth[v[inside].astype(int), u[inside].astype(int)]
+            seen = q * (m / q[:, 2])[:, None]
+            on_plane = np.abs(seen @ plane[:3] + plane[3]) <= tol
+            ends_here = np.isfinite(m) & (on_plane | (m > q[:, 2] + tol))
+            out[i, j] = np.mean(~ends_here) > 0.5
     return out

@@ -89,6 +89,7 @@ class VerifiedParams:
     prescore_keep: int = 3
     anchor_segments: int = 4
     anchor_turns: int = 3
+    normal_radius: float = 0.025
     prescore_rays: int = 1000
     icp_iterations: int = 20
     resting: bool = True
@@ -261,6 +262,14 @@ class VerifiedLocalizer:
                 seg |= masks[j]
         return seg
 
+    def _normals(self, points: np.ndarray) -> np.ndarray:
+        """Surface normals (either sign) of a segment's points, from their ``normal_radius``
+        neighbourhoods."""
+        pcd = to_o3d(points)
+        search = o3d.geometry.KDTreeSearchParamHybrid(radius=self.params.normal_radius, max_nn=30)
+        pcd.estimate_normals(search)
+        return np.asarray(pcd.normals)
+
     def _starts(self, clouds: list[np.ndarray], plane: np.ndarray, depth: np.ndarray, K: Intrinsics,
                 masks: list[np.ndarray], tols: list[float]) -> list[list[tuple[float, np.ndarray]]]:
         """Per segment, the ``prescore_keep`` resting poses that verify best on ``prescore_rays``
@@ -272,8 +281,8 @@ class VerifiedLocalizer:
         def pre(T: np.ndarray, k: int) -> float:
             return verify(self.renderer, depth, K, T, plane, p.prescore_rays, masks[k]).score
 
-        groups = [resting_poses(self.model, self.turns, P, plane, p.slack, tol)
-                  for P, tol in zip(clouds, tols, strict=True)]
+        groups = [resting_poses(self.model, self.turns, P, plane, p.slack, tol, normals=self._normals(P),
+                                view=(depth, K)) for P, tol in zip(clouds, tols, strict=True)]
         scored = [sorted(((pre(g[0], k), i) for i, g in enumerate(gs)), reverse=True)
                   for k, gs in enumerate(groups)]
         poses = [[(s, groups[k][i][0]) for s, i in sc] for k, sc in enumerate(scored)]
