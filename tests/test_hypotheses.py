@@ -3,7 +3,8 @@
 import numpy as np
 import open3d as o3d
 
-from coopkin.vision.hypotheses import distinct_turns, resting_poses, support_plane
+from coopkin.vision.camera import Intrinsics
+from coopkin.vision.hypotheses import distinct_turns, open_ends, resting_poses, support_plane
 from coopkin.vision.model import box_model
 from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, judge, render, sample_scene
 from coopkin.vision.verified import VerifiedLocalizer
@@ -39,6 +40,27 @@ def test_a_box_cut_by_an_occluder_gets_a_start_at_its_seen_end():
     assert _centre_errors(anchored).min() < 0.004
     whole = resting_poses(model, turns, _box_faces(y_max=0.125), plane, slack=0.03)
     assert _centre_errors(whole).min() < 0.004
+
+
+def test_an_end_hidden_by_an_occluder_is_open_and_an_end_beside_the_table_is_not():
+    # Looking straight down at a table 1.5 m away: a box's top face 0.1 m above it spans
+    # x in [-0.1, 0.1] m, y in [-0.05, 0.05] m; a pad 1.0 m away hides everything beyond x = 0.04 m.
+    K = Intrinsics.from_fov()
+    ray = K.ray_directions()
+    depth = np.full(ray.shape[:2], 1.5)
+    x, y = ray[..., 0] * 1.4, ray[..., 1] * 1.4
+    top = (np.abs(x) <= 0.1) & (np.abs(y) <= 0.05)
+    depth[top] = 1.4
+    pad = (ray[..., 0] * 1.0 >= 0.04) & (ray[..., 0] * 1.0 <= 0.3) & (np.abs(ray[..., 1]) <= 0.2)
+    depth[pad] = 1.0
+    seen = top & ~pad
+    points = ray[seen] * depth[seen][:, None]
+    plane = np.array([0.0, 0.0, -1.0, 1.5])
+    R0 = np.column_stack([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], plane[:3]])
+    ends = open_ends(points, R0, plane, depth, K, tol=0.01)
+    np.testing.assert_array_equal(ends, [[False, True], [False, False]])
+    depth[pad] = np.nan  # a pad nearer than the sensor's range: no return, it may hide the end too
+    np.testing.assert_array_equal(open_ends(points, R0, plane, depth, K, tol=0.01), ends)
 
 
 def test_the_support_plane_is_found_from_a_sample_and_refitted_on_every_point():

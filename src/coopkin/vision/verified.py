@@ -66,7 +66,10 @@ class Verified(NamedTuple):
 
 @dataclass(frozen=True)
 class VerifiedParams:
-    """Segmentation (pixel stride, voxel [m], plane and cluster distances [m]), hypothesis effort,
+    """Segmentation (pixel stride, voxel [m], plane and cluster distances [m]), hypothesis effort
+    (``max_segments`` segments prescored, the ``max_clusters`` best refined; the end-anchored starts
+    of the ``anchor_segments`` best segments' ``anchor_turns`` best turns; the radius [m] of the
+    normals that give the side faces' yaw),
     whether the object rests on the support plane (its lowest point within the noise tolerance of
     it, as before a grasp), the look-alike test (up to ``lookalike_checks`` hypotheses, best first
     until the best and its best distinct rival pass, are dropped when a model ``lookalike_step`` [m]
