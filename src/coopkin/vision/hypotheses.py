@@ -69,10 +69,11 @@ def _plane_axes(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(n, e1)
 
 
-def face_yaw(normals: np.ndarray, plane: np.ndarray, min_faces: int = 10) -> float | None:
+def face_yaw(normals: np.ndarray, plane: np.ndarray, min_faces: int = 10) -> tuple[float, float] | None:
     """The direction [rad, from :func:`_plane_axes`' first axis, modulo 90 deg] of the vertical
     faces seen, from the points' ``normals`` (either sign) within 37 deg of horizontal, each
-    weighted by its horizontal length: a box's side faces give its axes directly, where the
+    weighted by its horizontal length, and how well they agree on it (the mean resultant length
+    of the angles times four, in [0, 1]): a box's side faces give its axes directly, where the
     footprint of a segment cut by an occluder or seen from low down does not. None with fewer than
     ``min_faces`` such normals."""
     e1, e2 = _plane_axes(plane[:3])
@@ -81,7 +82,8 @@ def face_yaw(normals: np.ndarray, plane: np.ndarray, min_faces: int = 10) -> flo
     side = w > 0.8
     if np.count_nonzero(side) < min_faces:
         return None
-    return float(np.angle(np.sum(w[side] * np.exp(4j * np.arctan2(h2[side], h1[side])))) / 4)
+    z = np.sum(w[side] * np.exp(4j * np.arctan2(h2[side], h1[side])))
+    return float(np.angle(z)) / 4, float(abs(z) / w[side].sum())
 
 
 def footprint(points: np.ndarray, plane: np.ndarray, noise: float = 0.0,
@@ -108,12 +110,13 @@ def footprint(points: np.ndarray, plane: np.ndarray, noise: float = 0.0,
 
 def resting_poses(model: ObjectModel, turns: np.ndarray, points: np.ndarray, plane: np.ndarray,
                   slack: float, noise: float = 0.0, anchor: float = 0.02, normals: np.ndarray | None = None,
-                  yaw_deg: float = 3.0,
+                  yaw_deg: float = 3.0, sure: float = 0.6,
                   view: tuple[np.ndarray, Intrinsics] | None = None) -> list[list[np.ndarray]]:
     """T_camera_object for each turn: the model's axes along the footprint rectangle of ``points``
     (camera frame) on the plane and the normal, its bottom on the plane, its footprint centred on
-    the rectangle's; with the points' ``normals`` also along the rectangle at the side faces' yaw
-    (:func:`face_yaw`) when it differs from the least-area one's by more than ``yaw_deg``. Turns
+    the rectangle's; with the points' ``normals`` along the rectangle at the side faces' yaw
+    (:func:`face_yaw`) instead when they agree on it by at least ``sure``, else also when it differs
+    from the least-area one's by more than ``yaw_deg``. Turns
     whose footprint or height is smaller than what is seen by more than ``slack`` [m] are left out.
     Points less than ``2 noise`` [m] above the plane (where the plane's own noisy points join the
     cluster) do not count for the footprint. One list per turn and rectangle: the centred pose
@@ -123,13 +126,15 @@ def resting_poses(model: ObjectModel, turns: np.ndarray, points: np.ndarray, pla
     (depth image [m], intrinsics) an end that the image shows the object ends at
     (:func:`open_ends`) anchors the first pose there instead, and the other end is not tried."""
     rects = [footprint(points, plane, noise)]
-    yaw = face_yaw(normals, plane) if normals is not None else None
-    if yaw is not None:
+    faces = face_yaw(normals, plane) if normals is not None else None
+    if faces is not None and faces[1] >= sure:
+        rects = [footprint(points, plane, noise, faces[0])]
+    elif faces is not None:
         e1, e2 = _plane_axes(plane[:3])
         a = rects[0][0][:, 0]
-        d = (yaw - np.arctan2(a @ e2, a @ e1)) % (np.pi / 2)
+        d = (faces[0] - np.arctan2(a @ e2, a @ e1)) % (np.pi / 2)
         if np.degrees(min(d, np.pi / 2 - d)) > yaw_deg:
-            rects.append(footprint(points, plane, noise, yaw))
+            rects.append(footprint(points, plane, noise, faces[0]))
     ends = {R0.tobytes(): np.ones((2, 2), dtype=bool) if view is None
             else open_ends(points, R0, plane, *view, max(noise, 0.01)) for R0, _, _ in rects}
     slack = slack + 2 * noise
