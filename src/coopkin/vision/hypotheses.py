@@ -24,25 +24,58 @@ def distinct_turns(symmetries: np.ndarray) -> np.ndarray:
 
 
 def support_plane(pcd: o3d.geometry.PointCloud, distance: float, up: np.ndarray | None = None,
-                  max_tilt_deg: float = 20.0, tries: int = 3,
-                  sample: int = 5000) -> tuple[np.ndarray | None, np.ndarray]:
+                  max_tilt_deg: float = 20.0, tries: int = 3, sample: int = 5000, iterations: int = 300,
+                  below: float = 0.25) -> tuple[np.ndarray | None, np.ndarray]:
     """The support plane (n, d), n.p + d = 0 with n towards the camera, and its inlier indices:
-    the largest plane, or with ``up`` known the largest one within ``max_tilt_deg`` of horizontal.
-    RANSAC runs on ``sample`` points drawn with a fixed seed (a plane has thousands; RANSAC's cost
-    grows with the points), the least-squares refit on all of them."""
+    the largest plane, or with ``up`` known the highest of the (up to ``tries``) largest planes
+    within ``max_tilt_deg`` of horizontal that has at least ``below`` times the largest one's
+    inliers (a table seen from far and low down shows about as much floor beside it; the objects
+    stand on the table). RANSAC (``iterations`` seeded draws, the same answer every time) runs on
+    ``sample`` points, the least-squares refit on all of them."""
     points = np.asarray(pcd.points)
     rest = np.arange(len(points))
     rng = np.random.default_rng(0)
-    for _ in range(tries):
+    level = None if up is None else np.cos(np.radians(max_tilt_deg))
+    found: list[tuple[np.ndarray, np.ndarray]] = []
+    for _ in range(tries if up is not None else 1):
         if rest.size < 50:
             break
-        drawn = rest if rest.size <= sample else np.sort(rng.choice(rest, sample, replace=False))
-        model, _ = pcd.select_by_index(drawn).segment_plane(distance, 3, 300)
-        model, inl = _refit(points[rest], np.asarray(model, dtype=float), distance)
-        if up is None or abs(model[:3] @ up) >= np.cos(np.radians(max_tilt_deg)):
-            return model, rest[inl]
+        drawn = rest if rest.size <= sample else rng.choice(rest, sample, replace=False)
+        model = _ransac(points[drawn], distance, iterations, rng, up, level)
+        if model is None:
+            break
+        model, inl = _refit(points[rest], model, distance)
+        if level is not None and abs(model[:3] @ up) < level:
+            break
+        if found and inl.size < below * found[0][1].size:
+            break
+        found.append((model, rest[inl]))
         rest = np.delete(rest, inl)
-    return None, np.zeros(0, dtype=int)
+    if not found:
+        return None, np.zeros(0, dtype=int)
+    return min(found, key=lambda f: f[0][3])  # the highest: nearest the camera above it
+
+
+def _ransac(points: np.ndarray, distance: float, iterations: int, rng: np.random.Generator,
+            up: np.ndarray | None = None, level: float | None = None) -> np.ndarray | None:
+    """The plane (n, d) through three of ``points`` with the most within ``distance`` [m], over
+    ``iterations`` random triples; with ``up``, only planes whose normal is within ``level``
+    (a cosine) of it count. None when no triple gives one."""
+    a, b, c = (points[i] for i in rng.integers(0, len(points), size=(3, iterations)))
+    n = np.cross(b - a, c - a)
+    norm = np.linalg.norm(n, axis=1)
+    ok = norm > 1e-12
+    n[ok] /= norm[ok, None]
+    if up is not None:
+        ok &= np.abs(n @ up) >= level
+    if not ok.any():
+        return None
+    n, a = n[ok], a[ok]
+    d = -np.einsum("ij,ij->i", n, a)
+    counts = np.concatenate([np.count_nonzero(np.abs(points @ n[k:k + 64].T + d[k:k + 64]) <= distance,
+                                              axis=0) for k in range(0, len(n), 64)])
+    k = int(np.argmax(counts))
+    return np.append(n[k], d[k])
 
 
 def _refit(points: np.ndarray, model: np.ndarray, distance: float, rounds: int = 3) -> tuple[np.ndarray,
