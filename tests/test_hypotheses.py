@@ -2,9 +2,10 @@
 
 import numpy as np
 import open3d as o3d
+import pytest
 
 from coopkin.vision.camera import Intrinsics
-from coopkin.vision.hypotheses import distinct_turns, open_ends, resting_poses, support_plane
+from coopkin.vision.hypotheses import distinct_turns, level, open_ends, resting_poses, support_plane
 from coopkin.vision.model import box_model
 from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, judge, render, sample_scene
 from coopkin.vision.verified import VerifiedLocalizer
@@ -40,6 +41,25 @@ def test_a_box_cut_by_an_occluder_gets_a_start_at_its_seen_end():
     assert _centre_errors(anchored).min() < 0.004
     whole = resting_poses(model, turns, _box_faces(y_max=0.125), plane, slack=0.03)
     assert _centre_errors(whole).min() < 0.004
+
+
+def test_a_pose_tilted_by_icp_is_levelled_about_the_model_centre():
+    n = np.array([0.0, -0.6, -0.8])
+    plane = np.append(n, 1.2)  # n towards the camera at the origin
+    x = np.cross(n, [1.0, 0.0, 0.0])
+    x /= np.linalg.norm(x)
+    tilted = np.eye(4)
+    tilt = o3d.geometry.get_rotation_matrix_from_xyz([0.03, -0.02, 0.5])
+    tilted[:3, :3] = tilt @ np.column_stack([x, np.cross(n, x), n])  # model z near the normal
+    tilted[:3, 3] = [0.1, -0.2, 1.3]
+    centre = np.array([0.01, 0.02, 0.05])
+    out = level(tilted, plane, centre)
+    assert out[:3, 2] @ n == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(out[:3, :3] @ centre + out[:3, 3], tilted[:3, :3] @ centre + tilted[:3, 3])
+    turn = out[:3, :3] @ tilted[:3, :3].T  # the least rotation: by the tilt's angle, nothing more
+    angle = np.arccos(np.clip((np.trace(turn) - 1) / 2, -1.0, 1.0))
+    assert angle == pytest.approx(np.arccos(tilted[:3, 2] @ n), abs=1e-9) and angle > 0.01
+    np.testing.assert_allclose(level(out, plane, centre), out, atol=1e-12)
 
 
 def test_an_end_hidden_by_an_occluder_is_open_and_an_end_beside_the_table_is_not():

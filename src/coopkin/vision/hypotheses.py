@@ -207,6 +207,28 @@ def resting_poses(model: ObjectModel, turns: np.ndarray, points: np.ndarray, pla
     return out
 
 
+def level(T_camera_object: np.ndarray, plane: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """The pose turned about the model's ``centre`` (model frame) by the least rotation that makes
+    its axis nearest the plane's normal parallel to it: an object resting on the plane."""
+    R = T_camera_object[:3, :3]
+    n = plane[:3]
+    dots = R.T @ n
+    i = int(np.argmax(np.abs(dots)))
+    a = np.sign(dots[i]) * R[:, i]
+    k = np.cross(a, n)
+    s, c = float(np.linalg.norm(k)), float(a @ n)
+    if s < 1e-12:
+        return T_camera_object.copy()
+    k /= s
+    Kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    turn = np.eye(3) + s * Kx + (1.0 - c) * Kx @ Kx
+    out = np.eye(4)
+    out[:3, :3] = turn @ R
+    c_camera = R @ centre + T_camera_object[:3, 3]
+    out[:3, 3] = c_camera - out[:3, :3] @ centre
+    return out
+
+
 def open_ends(points: np.ndarray, R0: np.ndarray, plane: np.ndarray, depth: np.ndarray, K: Intrinsics,
               tol: float, step: float = 0.02, edge: float = 0.01) -> np.ndarray:
     """(2, 2) bool: whether the low and the high end of camera-frame ``points`` along each of the

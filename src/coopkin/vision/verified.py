@@ -24,7 +24,7 @@ import open3d as o3d
 from ..spatial import transform_inverse
 from .camera import DepthFrame, Intrinsics, backproject
 from .cloud import to_o3d
-from .hypotheses import distinct_turns, footprint, resting_poses, support_plane
+from .hypotheses import distinct_turns, footprint, level, resting_poses, support_plane
 from .model import ObjectModel, rotation_error_deg
 from .verify import ModelRenderer, Verdict, VerifyParams, lookalikes, segment_explained, segment_mask, verify
 
@@ -309,6 +309,8 @@ class VerifiedLocalizer:
                                             _REG.ICPConvergenceCriteria(max_iteration=p.icp_iterations))
                 T_oc = np.asarray(res.transformation)
             T_co = transform_inverse(T_oc)
+            if p.resting:  # ICP tilts a box seen from one side by a few degrees: it rests on the plane
+                T_co = level(T_co, plane, self.renderer.centre)
             low = float(((self.model.vertices @ T_co[:3, :3].T + T_co[:3, 3]) @ plane[:3]).min() + plane[3])
             if low < -tol or (p.resting and low > tol):
                 continue
