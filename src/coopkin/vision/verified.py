@@ -93,6 +93,9 @@ class VerifiedParams:
     anchor_segments: int = 4
     anchor_turns: int = 3
     normal_radius: float = 0.025
+    #: A pose with most of the model beyond the image border fits the little it shows whatever it
+    #: is (a look-alike's corner scored 1.000 on seeds 46, 93): no hypothesis.
+    min_in_view: float = 0.5
     prescore_rays: int = 1000
     icp_iterations: int = 20
     resting: bool = True
@@ -316,10 +319,19 @@ class VerifiedLocalizer:
                 continue
             if p.resting:  # set down on the plane, which thousands of points fix to a millimetre
                 T_co[:3, 3] -= low * plane[:3]
+            if self._in_view(T_co, K) < p.min_in_view:
+                continue
             own = self._own_segments(T_co, masks, clouds, k, tol)
             out.append(Hypothesis(T_co, verify(self.renderer, depth, K, T_co, plane, segment=own), k, own,
                                   segment_explained(self.renderer, pts, K, T_co, plane)))
         return out
+
+    def _in_view(self, T_camera_object: np.ndarray, K: Intrinsics) -> float:
+        """Fraction of the model's surface samples at the pose that project into the image."""
+        P = self.model.points @ T_camera_object[:3, :3].T + T_camera_object[:3, 3]
+        front = P[:, 2] > 0
+        u, v = K.project(P[front])
+        return float(np.count_nonzero((u >= 0) & (u < K.width) & (v >= 0) & (v < K.height)) / len(P))
 
     def distinct(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Whether two poses differ by more than the distinctness bounds (modulo symmetry)."""
