@@ -25,7 +25,7 @@ import open3d as o3d
 from ..spatial import transform_inverse
 from .camera import DepthFrame, Intrinsics, backproject
 from .cloud import to_o3d
-from .hypotheses import distinct_turns, footprint, resting_poses, support_plane
+from .hypotheses import distinct_turns, footprint, level, resting_poses, support_plane
 from .model import ObjectModel, rotation_error_deg
 from .verify import ModelRenderer, Verdict, VerifyParams, lookalikes, segment_explained, segment_mask, verify
 
@@ -89,7 +89,10 @@ class Verified(NamedTuple):
 
 @dataclass(frozen=True)
 class VerifiedParams:
-    """Segmentation (pixel stride, voxel [m], plane and cluster distances [m]), hypothesis effort,
+    """Segmentation (pixel stride, voxel [m], plane and cluster distances [m]), hypothesis effort
+    (``max_segments`` segments prescored, the ``max_clusters`` best refined; the end-anchored starts
+    of the ``anchor_segments`` best segments' ``anchor_turns`` best turns; the radius [m] of the
+    normals that give the side faces' yaw),
     whether the object rests on the support plane (its lowest point within the noise tolerance of
     it, as before a grasp), the look-alike test (up to ``lookalike_checks`` hypotheses, best first
     until the best and its best distinct rival pass, are dropped when a model ``lookalike_step`` [m]
@@ -108,10 +111,17 @@ class VerifiedParams:
     cluster_eps: float = 0.02
     cluster_min_points: int = 15
     max_clusters: int = 8
+    max_segments: int = 12
     split_eps: float = 0.012
     max_unions: int = 4
     slack: float = 0.03
     prescore_keep: int = 3
+    anchor_segments: int = 4
+    anchor_turns: int = 3
+    normal_radius: float = 0.025
+    #: A pose with most of the model beyond the image border fits the little it shows whatever it
+    #: is (a look-alike's corner scored 1.000 on seeds 46, 93): no hypothesis.
+    min_in_view: float = 0.5
     prescore_rays: int = 1000
     icp_iterations: int = 20
     resting: bool = True
@@ -238,12 +248,16 @@ class VerifiedLocalizer:
             return Verified("empty frame", None, 0.0, 0.0, 0.0, time.perf_counter() - t0, 0, None)
         pcd = to_o3d(pts).voxel_down_sample(p.voxel)
         plane, on_plane = support_plane(pcd, p.plane_distance, up)
-        cand = self._clusters(pcd, plane, on_plane)
+        cand = self._clusters(pcd, plane, on_plane) if plane is not None else []
         clouds = [np.asarray(c.points) for c in cand]
         masks = [segment_mask(P, K, p.voxel * p.stride) for P in clouds]
+        tols = [float(self.renderer.params.tolerance(np.array(np.median(P[:, 2])))) for P in clouds]
+        starts = self._starts(clouds, plane, depth, K, masks, tols)
+        # An occluded object looks smaller than a look-alike: the segments the model fits best go on.
+        order = sorted(range(len(cand)), key=lambda k: -max((s for s, _ in starts[k]), default=0.0))
         hyps = []
-        for k, cluster in enumerate(cand):
-            hyps += self._hypotheses(cluster, plane, depth, K, k, masks, clouds)
+        for k in order[: p.max_clusters]:
+            hyps += self._hypotheses(cand[k], plane, depth, K, k, masks, clouds, tols[k], starts[k])
         out = self._decide(hyps, plane, 0.0, depth, K, clouds)
         return out._replace(time_s=time.perf_counter() - t0)
 
@@ -264,12 +278,11 @@ class VerifiedLocalizer:
         # An occluder in front may cut the object in two: neighbouring segments that fit together.
         pairs = []
         for (_, a), (_, b) in itertools.combinations(fit, 2):
-            if len(pairs) < p.max_unions and self._fits(a + b, plane) is not None:
-                gap = np.linalg.norm(np.asarray(a.points).mean(0) - np.asarray(b.points).mean(0))
-                if gap < self.diag:
-                    pairs.append((abs(self._fits(a + b, plane) - self.diag), a + b))
+            gap = np.linalg.norm(np.asarray(a.points).mean(0) - np.asarray(b.points).mean(0))
+            if len(pairs) < p.max_unions and gap < self.diag and (size := self._fits(a + b, plane)):
+                pairs.append((abs(size - self.diag), a + b))
         out = sorted(fit + pairs, key=lambda x: x[0])
-        return [c for _, c in out[: p.max_clusters]]
+        return [c for _, c in out[: p.max_segments]]
 
     def _fits(self, c: o3d.geometry.PointCloud, plane: np.ndarray | None) -> float | None:
         """The seen size of a segment [m] when a part of the object seen from one side could span
@@ -313,21 +326,43 @@ class VerifiedLocalizer:
                 seg |= masks[j]
         return seg
 
-    def _hypotheses(self, cluster: o3d.geometry.PointCloud, plane: np.ndarray | None, depth: np.ndarray,
-                    K: Intrinsics, k: int, masks: list[np.ndarray],
-                    clouds: list[np.ndarray]) -> list[Hypothesis]:
+    def _normals(self, points: np.ndarray) -> np.ndarray:
+        """Surface normals (either sign) of a segment's points, from their ``normal_radius``
+        neighbourhoods."""
+        pcd = to_o3d(points)
+        search = o3d.geometry.KDTreeSearchParamHybrid(radius=self.params.normal_radius, max_nn=30)
+        pcd.estimate_normals(search)
+        return np.asarray(pcd.normals)
+
+    def _starts(self, clouds: list[np.ndarray], plane: np.ndarray, depth: np.ndarray, K: Intrinsics,
+                masks: list[np.ndarray], tols: list[float]) -> list[list[tuple[float, np.ndarray]]]:
+        """Per segment, the ``prescore_keep`` resting poses that verify best on ``prescore_rays``
+        pixels, with those scores: the centred pose of every turn, and for the ``anchor_segments``
+        segments with the best of those, the end-anchored poses of their ``anchor_turns`` best
+        turns."""
         p = self.params
-        if plane is None:
-            return []
-        pts = np.asarray(cluster.points)
-        z = float(np.median(pts[:, 2]))
-        tol = float(self.renderer.params.tolerance(np.array(z)))
-        starts = resting_poses(self.model, self.turns, pts, plane, p.slack, tol)
-        seg = masks[k]
-        pre = sorted(starts, key=lambda T: -verify(self.renderer, depth, K, T, plane, p.prescore_rays,
-                                                   seg).score)
+
+        def pre(T: np.ndarray, k: int) -> float:
+            return verify(self.renderer, depth, K, T, plane, p.prescore_rays, masks[k]).score
+
+        groups = [resting_poses(self.model, self.turns, P, plane, p.slack, tol, normals=self._normals(P),
+                                view=(depth, K)) for P, tol in zip(clouds, tols, strict=True)]
+        scored = [sorted(((pre(g[0], k), i) for i, g in enumerate(gs)), reverse=True)
+                  for k, gs in enumerate(groups)]
+        poses = [[(s, groups[k][i][0]) for s, i in sc] for k, sc in enumerate(scored)]
+        best = sorted(range(len(clouds)), key=lambda k: -max(scored[k], default=(0.0, 0))[0])
+        for k in best[: p.anchor_segments]:
+            poses[k] += [(pre(T, k), T) for _, i in scored[k][: p.anchor_turns] for T in groups[k][i][1:]]
+        return [sorted(ps, key=lambda x: -x[0])[: p.prescore_keep] for ps in poses]
+
+    def _hypotheses(self, cluster: o3d.geometry.PointCloud, plane: np.ndarray, depth: np.ndarray,
+                    K: Intrinsics, k: int, masks: list[np.ndarray], clouds: list[np.ndarray], tol: float,
+                    starts: list[tuple[float, np.ndarray]]) -> list[Hypothesis]:
+        """Each start refined by ICP on the segment, set down on the plane and verified."""
+        p = self.params
+        pts = clouds[k]
         out = []  # point-to-plane ICP uses the model's normals (none needed on the cluster)
-        for T in pre[: p.prescore_keep]:
+        for _, T in starts:
             T_oc = transform_inverse(T)
             for dist in (3 * tol, tol):
                 res = _REG.registration_icp(cluster, self.model_pcd, dist, T_oc,
@@ -335,15 +370,26 @@ class VerifiedLocalizer:
                                             _REG.ICPConvergenceCriteria(max_iteration=p.icp_iterations))
                 T_oc = np.asarray(res.transformation)
             T_co = transform_inverse(T_oc)
+            if p.resting:  # ICP tilts a box seen from one side by a few degrees: it rests on the plane
+                T_co = level(T_co, plane, self.renderer.centre)
             low = float(((self.model.vertices @ T_co[:3, :3].T + T_co[:3, 3]) @ plane[:3]).min() + plane[3])
             if low < -tol or (p.resting and low > tol):
                 continue
             if p.resting:  # set down on the plane, which thousands of points fix to a millimetre
                 T_co[:3, 3] -= low * plane[:3]
+            if self._in_view(T_co, K) < p.min_in_view:
+                continue
             own = self._own_segments(T_co, masks, clouds, k, tol)
             out.append(Hypothesis(T_co, verify(self.renderer, depth, K, T_co, plane, segment=own), k, own,
                                   segment_explained(self.renderer, pts, K, T_co, plane)))
         return out
+
+    def _in_view(self, T_camera_object: np.ndarray, K: Intrinsics) -> float:
+        """Fraction of the model's surface samples at the pose that project into the image."""
+        P = self.model.points @ T_camera_object[:3, :3].T + T_camera_object[:3, 3]
+        front = P[:, 2] > 0
+        u, v = K.project(P[front])
+        return float(np.count_nonzero((u >= 0) & (u < K.width) & (v >= 0) & (v < K.height)) / len(P))
 
     def distinct(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Whether two poses differ by more than the distinctness bounds (modulo symmetry)."""

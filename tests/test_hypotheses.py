@@ -1,0 +1,111 @@
+"""Pose hypotheses of global localization: the support plane, resting poses anchored at a seen end."""
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from coopkin.vision.camera import Intrinsics
+from coopkin.vision.hypotheses import distinct_turns, level, open_ends, resting_poses, support_plane
+from coopkin.vision.model import box_model
+from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, judge, render, sample_scene
+from coopkin.vision.verified import VerifiedLocalizer
+
+SIZE = (0.10, 0.25, 0.08)
+
+
+def _box_faces(y_max: float, spacing: float = 0.004) -> np.ndarray:
+    """Points of the top face and the -x side of a SIZE box centred above the origin on z = 0,
+    with nothing seen beyond ``y_max`` (an occluder hides that end)."""
+    hx, hy, hz = np.divide(SIZE, 2)
+    x, y = np.meshgrid(np.arange(-hx, hx, spacing), np.arange(-hy, y_max, spacing))
+    top = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, 2 * hz)])
+    y, z = np.meshgrid(np.arange(-hy, y_max, spacing), np.arange(spacing, 2 * hz, spacing))
+    side = np.column_stack([np.full(y.size, -hx), y.ravel(), z.ravel()])
+    return np.vstack([top, side])
+
+
+def _centre_errors(poses: list[list[np.ndarray]]) -> np.ndarray:
+    """Distance [m] of each pose's box centre from the true one (0, 0, SIZE[2] / 2)."""
+    return np.array([np.linalg.norm(T[:3, 3] - [0.0, 0.0, SIZE[2] / 2]) for g in poses for T in g])
+
+
+def test_a_box_cut_by_an_occluder_gets_a_start_at_its_seen_end():
+    model = box_model(SIZE)
+    turns = distinct_turns(model.symmetries)
+    plane = np.array([0.0, 0.0, 1.0, 0.0])
+    cut = _box_faces(y_max=0.04)  # 85 mm of the 250 mm hidden
+    anchored = resting_poses(model, turns, cut, plane, slack=0.03)
+    centred = resting_poses(model, turns, cut, plane, slack=0.03, anchor=1.0)
+    assert all(len(g) == 1 for g in centred)
+    assert _centre_errors(centred).min() > 0.03  # the centred start is half the hidden length off
+    assert _centre_errors(anchored).min() < 0.004
+    whole = resting_poses(model, turns, _box_faces(y_max=0.125), plane, slack=0.03)
+    assert _centre_errors(whole).min() < 0.004
+
+
+def test_a_pose_tilted_by_icp_is_levelled_about_the_model_centre():
+    n = np.array([0.0, -0.6, -0.8])
+    plane = np.append(n, 1.2)  # n towards the camera at the origin
+    x = np.cross(n, [1.0, 0.0, 0.0])
+    x /= np.linalg.norm(x)
+    tilted = np.eye(4)
+    tilt = o3d.geometry.get_rotation_matrix_from_xyz([0.03, -0.02, 0.5])
+    tilted[:3, :3] = tilt @ np.column_stack([x, np.cross(n, x), n])  # model z near the normal
+    tilted[:3, 3] = [0.1, -0.2, 1.3]
+    centre = np.array([0.01, 0.02, 0.05])
+    out = level(tilted, plane, centre)
+    assert out[:3, 2] @ n == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(out[:3, :3] @ centre + out[:3, 3], tilted[:3, :3] @ centre + tilted[:3, 3])
+    turn = out[:3, :3] @ tilted[:3, :3].T  # the least rotation: by the tilt's angle, nothing more
+    angle = np.arccos(np.clip((np.trace(turn) - 1) / 2, -1.0, 1.0))
+    assert angle == pytest.approx(np.arccos(tilted[:3, 2] @ n), abs=1e-9) and angle > 0.01
+    np.testing.assert_allclose(level(out, plane, centre), out, atol=1e-12)
+
+
+def test_an_end_hidden_by_an_occluder_is_open_and_an_end_beside_the_table_is_not():
+    # Looking straight down at a table 1.5 m away: a box's top face 0.1 m above it spans
+    # x in [-0.1, 0.1] m, y in [-0.05, 0.05] m; a pad 1.0 m away hides everything beyond x = 0.04 m.
+    K = Intrinsics.from_fov()
+    ray = K.ray_directions()
+    depth = np.full(ray.shape[:2], 1.5)
+    x, y = ray[..., 0] * 1.4, ray[..., 1] * 1.4
+    top = (np.abs(x) <= 0.1) & (np.abs(y) <= 0.05)
+    depth[top] = 1.4
+    pad = (ray[..., 0] * 1.0 >= 0.04) & (ray[..., 0] * 1.0 <= 0.3) & (np.abs(ray[..., 1]) <= 0.2)
+    depth[pad] = 1.0
+    seen = top & ~pad
+    points = ray[seen] * depth[seen][:, None]
+    plane = np.array([0.0, 0.0, -1.0, 1.5])
+    R0 = np.column_stack([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], plane[:3]])
+    ends = open_ends(points, R0, plane, depth, K, tol=0.01)
+    np.testing.assert_array_equal(ends, [[False, True], [False, False]])
+    depth[pad] = np.nan  # a pad nearer than the sensor's range: no return, it may hide the end too
+    np.testing.assert_array_equal(open_ends(points, R0, plane, depth, K, tol=0.01), ends)
+
+
+def test_the_support_plane_is_found_from_a_sample_and_refitted_on_every_point():
+    rng = np.random.default_rng(3)
+    table = np.column_stack([rng.uniform(-0.8, 0.8, (60000, 2)), rng.normal(0.0, 0.003, 60000)])
+    box = _box_faces(y_max=0.125) + [0.1, 0.2, 0.0]
+    tilt = o3d.geometry.get_rotation_matrix_from_xyz([0.4, 0.1, 0.0])
+    pts = np.vstack([table, box]) @ tilt.T + [0.0, 0.0, 1.5]
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    up = tilt @ [0.0, 0.0, -1.0]  # the camera at the origin looks at the table from above
+    a, inl = support_plane(pcd, 0.012, up)
+    b, inl_b = support_plane(pcd, 0.012, up)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(inl, inl_b)
+    assert np.degrees(np.arccos(min(1.0, a[:3] @ up))) < 0.2
+    assert abs(a[:3] @ [0.0, 0.0, 1.5] + a[3]) < 1e-3  # the table's centre is on it
+    assert np.count_nonzero(inl < 60000) > 0.99 * 60000 and np.count_nonzero(inl >= 60000) < 0.1 * len(box)
+
+
+def test_an_occluded_box_smaller_in_view_than_its_lookalikes_is_found():
+    # Seed 2: a 0.10 x 0.27 x 0.10 m box 1.9 m away with a fifth hidden: centred on what is seen,
+    # ICP stayed 21 mm off along the hidden length (main at da9ebc9: "object not found").
+    scene = sample_scene(2)
+    model = scene.model()
+    res = VerifiedLocalizer(model).localize(render(scene))
+    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    assert j["right"], (res.status, j)
+    assert j["position_error_mm"] <= RIGHT_MM and j["rotation_error_deg"] <= RIGHT_DEG
