@@ -24,9 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+from coopkin.vision.decide import Rival, decide_rivals
 from coopkin.vision.localize import Localizer
 from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, judge, render, sample_scene
-from coopkin.vision.verified import Rival, VerifiedLocalizer, VerifiedParams, decide_rivals
+from coopkin.vision.verified import VerifiedLocalizer
+from coopkin.vision.verified_params import VerifiedParams
 
 CALIBRATION_SEED0 = 10_000
 #: Candidate thresholds of the paired evidence test (1e9: never decisive).
@@ -75,7 +77,7 @@ def hypotheses(scene, loc: VerifiedLocalizer, res, keep: int = 8) -> list[dict]:
         dd = [1e3 * float(np.linalg.norm(c - x)) for x in centres]
         out.append({"score": h.verdict.score, "coverage": h.verdict.coverage, "explained": h.explained,
                     "cluster": h.cluster, "against": h.verdict.against, "agree": h.verdict.agree,
-                    "same": bool(res.best is not None and not loc._apart(h, res.best)),
+                    "same": bool(res.best is not None and not loc.decider.apart(h, res.best)),
                     "err_mm": j["position_error_mm"], "err_deg": j["rotation_error_deg"],
                     "z_m": float(c[2]), "distractor_mm": min(dd) if dd else None,
                     "distractor": int(np.argmin(dd)) if dd else None})

@@ -5,8 +5,10 @@ from dataclasses import replace
 
 import pytest
 
+from coopkin.vision.decide import decide
 from coopkin.vision.scenes import judge, render, sample_scene
-from coopkin.vision.verified import VerifiedLocalizer, VerifiedParams, decide
+from coopkin.vision.verified import VerifiedLocalizer
+from coopkin.vision.verified_params import VerifiedParams
 
 #: Reported seeds beside a look-alike that no camera can tell from the object (its differing end
 #: hidden; scenes.indistinct): the localizer without the challenge (challenge_segments=0, as main

@@ -120,6 +120,7 @@ def test_tracker_leaves_a_consistent_but_wrong_pose_within_one_second(wrong):
 
 def test_grasp_is_refused_before_motion_when_the_estimate_is_uncertain():
     from coopkin.spatial import make_transform
+    from coopkin.vision.decide import Verified
     from coopkin.vision.pipeline import (
         CameraEstimate,
         GraspRefused,
@@ -127,7 +128,6 @@ def test_grasp_is_refused_before_motion_when_the_estimate_is_uncertain():
         check_graspable,
         localize_object,
     )
-    from coopkin.vision.verified import Verified
 
     amb = Verified("ambiguous", None, 0.99, 1.0, 0.98, 0.1, 4, None)
     with pytest.raises(GraspRefused, match=r"'ambiguous' \(score 0.990, best rival 0.980"):
@@ -152,7 +152,7 @@ def test_a_model_inside_a_longer_box_is_contradicted_by_its_own_bulge():
     (the same segment) counts against it, and the paired evidence prefers the true model decisively."""
     from dataclasses import replace
 
-    from coopkin.vision.verified import paired_z
+    from coopkin.vision.decide import paired_z
     from coopkin.vision.verify import segment_mask
 
     scene = sample_scene(8)

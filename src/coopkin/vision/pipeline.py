@@ -10,8 +10,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from .camera import DepthFrame, backproject
+from .decide import Verified
 from .handeye_sim import CalibrationSetup, SimCalibration, simulate_calibration
-from .verified import Verified, VerifiedLocalizer
+from .verified import VerifiedLocalizer
 
 
 class CameraEstimate(NamedTuple):

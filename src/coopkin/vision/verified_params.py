@@ -1,0 +1,82 @@
+"""Parameters of verified global localization (:mod:`coopkin.vision.verified`): segmentation,
+hypothesis effort and the decision's thresholds (:mod:`coopkin.vision.decide`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .verify import VerifyParams
+
+
+@dataclass(frozen=True)
+class VerifiedParams:
+    """Segmentation (pixel stride, voxel [m], plane and cluster distances [m]), hypothesis effort
+    (``max_segments`` segments prescored, the ``max_clusters`` best refined; the end-anchored starts
+    of the ``anchor_segments`` best segments' ``anchor_turns`` best turns; the radius [m] of the
+    normals that give the side faces' yaw),
+    whether the object rests on the support plane (its lowest point within the noise tolerance of
+    it, as before a grasp), the look-alike test (up to ``lookalike_checks`` hypotheses, best first
+    until the best and its best distinct rival pass, are dropped when a model ``lookalike_step`` [m]
+    longer or shorter in one dimension scores better by ``lookalike_margin`` with decisively less
+    evidence against it, ``lookalike_z``: that is another object), and the decision thresholds
+    (score, coverage, ambiguity margin, the score above which a distinct rival makes any answer
+    ambiguous, the paired evidence (``paired_rays`` pixels) that overrules a close rival of the
+    same object or elsewhere, the depth ``far_m`` [m] beyond which margin and evidence must grow,
+    and the look-alike evidence ``other_object_z`` that makes a rival elsewhere another object),
+    calibrated on held-out seeds; when no rival is close, the hypotheses of other segments within
+    ``challenge_window`` of the best are tried harder (:meth:`coopkin.vision.decide.Decider._challenge`)."""
+
+    stride: int = 2
+    voxel: float = 0.006
+    plane_distance: float = 0.012
+    cluster_eps: float = 0.02
+    cluster_min_points: int = 15
+    max_clusters: int = 8
+    max_segments: int = 12
+    split_eps: float = 0.012
+    max_unions: int = 4
+    slack: float = 0.03
+    prescore_keep: int = 3
+    anchor_segments: int = 4
+    anchor_turns: int = 3
+    normal_radius: float = 0.025
+    #: A pose with most of the model beyond the image border fits the little it shows whatever it
+    #: is (a look-alike's corner scored 1.000 on seeds 46, 93): no hypothesis.
+    min_in_view: float = 0.5
+    prescore_rays: int = 1000
+    icp_iterations: int = 20
+    resting: bool = True
+    #: Calibrated on seeds 10000-10099 (benchmarks/bench_localization.py --rescore ... --calibrate):
+    #: the most right answers (91 %) at the fewest false ok (1, a twin whose own pose was not found;
+    #: no setting avoids it); no floor, and a rival elsewhere never overrules (1e9).
+    ok_score: float = 0.965
+    min_coverage: float = 0.2
+    ambiguity_margin: float = 0.05
+    rival_floor: float = 1.01
+    decisive_z: float = 6.0
+    decisive_z_elsewhere: float = 1e9
+    far_m: float = 1e9
+    other_object_z: float = 1e9
+    paired_rays: int = 20000
+    lookalike_step: float = 0.02
+    lookalike_margin: float = 0.01
+    lookalike_z: float = 3.0
+    lookalike_checks: int = 8
+    lookalike_window: float = 0.15
+    #: The least fraction of its cluster's points a hypothesis must explain (below it: part of a
+    #: bigger object, or a wrong pose); the right poses on seeds 10000-10035 explained >= 0.983.
+    min_explained: float = 0.975
+    challenge_window: float = 0.15
+    challenge_segments: int = 2
+    challenge_step: float = 0.01
+    challenge_reach: float = 0.06
+    distinct_mm: float = 10.0
+    distinct_deg: float = 5.0
+    verify: VerifyParams = field(default_factory=lambda: VerifyParams(grazing_deg=75.0))
+
+    def __post_init__(self) -> None:
+        if not self.far_m > 0:
+            raise ValueError(f"VerifiedParams.far_m must be positive, got {self.far_m}")
+        if not (self.challenge_step > 0 and self.challenge_reach >= 0 and self.challenge_segments >= 0):
+            raise ValueError("VerifiedParams: challenge_step must be positive, challenge_reach and "
+                             "challenge_segments not negative")
