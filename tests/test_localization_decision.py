@@ -11,8 +11,9 @@ from coopkin.vision.verified import VerifiedLocalizer
 from coopkin.vision.verified_params import VerifiedParams
 
 #: Reported seeds beside a look-alike that no camera can tell from the object (its differing end
-#: hidden; scenes.indistinct): the localizer without the challenge (challenge_segments=0, as main
-#: before it) answered "ok" in all three (the test's own first call).
+#: hidden; scenes.indistinct): main before the challenge and the anchored starts (da9ebc9) answered
+#: "ok" in all three. Since the anchored starts (hypotheses.open_ends) the look-alike's own
+#: hypothesis is generated, so the answer is ambiguous with or without the challenge.
 INDISTINCT = (143, 251, 261)
 
 
@@ -21,11 +22,10 @@ def test_a_lookalike_whose_differing_end_is_hidden_makes_the_answer_ambiguous(se
     scene = sample_scene(seed)
     assert scene.indistinct and scene.expected == "ambiguous"
     frame, model = render(scene), scene.model()
-    before = VerifiedLocalizer(model, replace(VerifiedParams(), challenge_segments=0)).localize(frame)
-    assert before.status == "ok"  # the best had no rival: the look-alike's centred fit scored low
-    res = VerifiedLocalizer(model).localize(frame)
-    assert res.status == "ambiguous" and res.T_camera_object is None
-    assert res.rival_score >= res.score - VerifiedParams().ambiguity_margin and not res.rival_same
+    for params in (VerifiedParams(), replace(VerifiedParams(), challenge_segments=0)):
+        res = VerifiedLocalizer(model, params).localize(frame)
+        assert res.status == "ambiguous" and res.T_camera_object is None
+        assert res.rival_score >= res.score - params.ambiguity_margin and not res.rival_same
 
 
 def test_a_lookalike_the_camera_can_tell_apart_is_not_made_a_rival():
@@ -52,12 +52,13 @@ def test_a_far_best_needs_a_wider_margin_and_more_evidence():
 
 
 def test_a_twin_is_a_rival_even_when_a_flip_of_the_object_scores_higher():
-    # Seed 10067: the best's own 180 deg flip scores 0.988 and is decisively beaten (paired z 7.8);
-    # the twin, 0.37 m away, scores 0.968. Compared with the flip alone the answer was "ok"
-    # (bench_localization.py records of seeds 10000-10099 before the two-rival rule).
+    # Seed 10067: before the two-rival rule the best was compared with its own flip alone, which it
+    # beat decisively, and the answer was "ok" beside the twin 0.37 m away (bench_localization.py
+    # records of seeds 10000-10099). Both rivals are now weighed; since the levelled, anchored
+    # hypotheses (261582d) the flip is the close one (0.979 against 0.996, paired z 1.6).
     scene = sample_scene(10067)
     assert scene.twin and scene.expected == "ambiguous"
     res = VerifiedLocalizer(scene.model()).localize(render(scene))
     assert res.status == "ambiguous" and res.T_camera_object is None
     assert {r.same for r in res.rivals} == {True, False}
-    assert not res.rival_same and res.rival_score >= res.score - VerifiedParams().ambiguity_margin
+    assert res.rival_score >= res.score - VerifiedParams().ambiguity_margin
