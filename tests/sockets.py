@@ -12,6 +12,12 @@ import time
 from collections.abc import Iterator
 
 
+def interruptible() -> None:
+    """``preexec_fn`` of a server the test stops with SIGINT (Ctrl-C): a shell without job control
+    starts background jobs with SIGINT ignored, and the child would inherit that."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def recv_exact(sock: socket.socket, n: int) -> bytes:
     """Exactly ``n`` bytes from ``sock``; ConnectionError when the peer closes first."""
     data = b""
@@ -29,6 +35,7 @@ def ursim_process(address: str, *args: str, timeout_s: float = 60.0) -> Iterator
     own hardware: no interpreter lock shared with the client), once its RTDE port answers; stopped
     with Ctrl-C at the end."""
     proc = subprocess.Popen([sys.executable, "-m", "coopkin", "ursim", "--address", address, *args],
+                            preexec_fn=interruptible,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + timeout_s

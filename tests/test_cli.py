@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 import open3d as o3d
 import pytest
+from sockets import interruptible
 
 from coopkin.cli import main, subcommands
 from coopkin.kinematics import ur5_document
@@ -87,7 +88,8 @@ def free_address() -> str:
 def test_ursim_serves_with_its_own_options_and_stops_on_ctrl_c():
     addr = free_address()
     proc = subprocess.Popen([sys.executable, "-m", "coopkin", "ursim", "--address", addr, "--version", "5"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            preexec_fn=interruptible, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
     try:
         deadline = time.monotonic() + 90
         while True:

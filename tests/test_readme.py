@@ -16,6 +16,7 @@ import imageio.v3 as iio
 import imageio_ffmpeg
 import numpy as np
 import pytest
+from sockets import interruptible
 from test_cli import write_scene_pcd
 from test_logs import read
 from test_view import CHROMIUM, NODES, assert_moving_scene, canvas_shots, listening
@@ -126,7 +127,8 @@ def test_localize_as_in_the_readme(tmp_path):
 
 def serve(cmd: str, cwd, probe: tuple[str, int]) -> subprocess.Popen:
     proc = subprocess.Popen([sys.executable, "-m", "coopkin", *shlex.split(cmd)[1:]], cwd=cwd,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            preexec_fn=interruptible, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
     deadline = time.monotonic() + 90
     while True:
         try:

@@ -10,6 +10,7 @@ import sys
 import time
 
 import pytest
+from sockets import interruptible
 
 from coopkin.cli import main as cli_main
 from coopkin.ur import rtde
@@ -20,7 +21,8 @@ pytestmark = pytest.mark.realtime
 
 
 def start(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-m", "coopkin", "ursim", *args], stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-m", "coopkin", "ursim", *args], preexec_fn=interruptible,
+                            stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
 
 
