@@ -33,8 +33,8 @@ def _tilted(scene, model, deg: float, lift: float) -> np.ndarray:
 
 
 def _track(setup, T0, params, frames, cam=None):
-    _, model, cam0 = setup
-    cam = cam or cam0
+    scene, model, _ = setup
+    cam = cam or camera(scene)  # a fresh camera: the same noise draws whatever ran before
     trk = ParticleTracker(model, VerifiedLocalizer(model), params)
     trk.initialize(T0, 0.0)
     return trk, [trk.update(cam.capture(k / 30)) for k in range(1, frames + 1)]
