@@ -300,19 +300,21 @@ class ParticleTracker:
         if score(T) < score(free):
             return self.estimate
         self._resting = True
-        self.estimate = self._rest(self.estimate)
+        self.estimate = self._move(self.estimate, T)
         return self.estimate
 
     def _rest(self, T: np.ndarray) -> np.ndarray:
         """The pose T set resting on the support plane, the particles moved with it, when it is
         near resting there (:meth:`_may_rest`); T itself otherwise."""
         T_rest, tilt, height = settled(T, self.model.points, self.plane)
-        if not self._may_rest(tilt, height):
-            return T
-        D = T_rest @ np.linalg.inv(T)
+        return self._move(T, T_rest) if self._may_rest(tilt, height) else T
+
+    def _move(self, T: np.ndarray, T_to: np.ndarray) -> np.ndarray:
+        """T_to, the particles moved with the change from the pose T to it."""
+        D = T_to @ np.linalg.inv(T)
         self.R = D[:3, :3] @ self.R
         self.p = self.p @ D[:3, :3].T + D[:3, 3]
-        return T_rest
+        return T_to
 
     def _may_rest(self, tilt: float, height: float) -> bool:
         """Whether a pose ``tilt`` [rad] and ``height`` [m] from resting on the plane is near it."""
