@@ -70,39 +70,53 @@ class Recording:
         return float(self.t[-1]) if self.t.size else 0.0
 
 
+#: How the resampled series are read from their messages, by topic kind (decoded only for the frames).
+_SERIES = {"/joint_states": lambda msg: np.array(msg.position), "/wrench": lambda msg: -msg.wrench.force.z,
+           "/object/pose/": lambda msg: _T(msg.pose)}
+
+
+def _series_kind(topic: str) -> str | None:
+    return next((k for k in _SERIES if (topic.startswith(k) if k.endswith("/") else topic.endswith(k))), None)
+
+
 def load(path: str | Path, fps: float = 30.0) -> Recording:
-    """Read ``path`` (a coopkin run.mcap) into a :class:`Recording` of frames ``1/fps`` s apart."""
+    """Read ``path`` (a coopkin run.mcap) into a :class:`Recording` of frames ``1/fps`` s apart (a
+    series' messages decoded only where a frame reads them)."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"log file {path} does not exist")
-    series: dict[str, list] = {}
+    series: dict[str, list] = {}  # topic: [(t, decode, raw message)] in time order
     phases: list[tuple[float, str]] = []
     xml = None
     T_world_camera = None
     clouds: list[tuple[float, np.ndarray]] = []
+    decoders: dict[int, object] = {}
+    factory = DecoderFactory()
     with path.open("rb") as f:
         try:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            reader = make_reader(f)
             for att in reader.iter_attachments():
                 if att.name == "scene.xml":
                     xml = att.data.decode()
-            for _, channel, message, msg in reader.iter_decoded_messages():
+            for schema, channel, message in reader.iter_messages(log_time_order=False):
                 topic, t = channel.topic, message.log_time * 1e-9
-                if topic == "/rosout":
+                if channel.id not in decoders:
+                    decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
+                decode = decoders[channel.id]
+                if _series_kind(topic) is not None:
+                    series.setdefault(topic, []).append((t, decode, message.data))
+                elif topic == "/rosout":
+                    msg = decode(message.data)
                     if msg.msg.startswith("phase "):
                         phases.append((t, msg.msg.removeprefix("phase ")))
-                elif topic.endswith("/joint_states"):
-                    series.setdefault(topic, []).append((t, np.array(msg.position)))
-                elif topic.startswith("/object/pose/"):
-                    series.setdefault(topic, []).append((t, _T(msg.pose)))
-                elif topic.endswith("/wrench"):
-                    series.setdefault(topic, []).append((t, -msg.wrench.force.z))
                 elif topic == "/tf_static":
-                    for tf in msg.transforms:
+                    for tf in decode(message.data).transforms:
                         if (tf.header.frame_id, tf.child_frame_id) == ("world", "camera"):
                             T_world_camera = _Tq(tf.transform.translation, tf.transform.rotation)
                 elif topic == "/camera/depth/points":
-                    clouds.append((t, _points(msg)))
+                    clouds.append((t, _points(decode(message.data))))
+            for rows in series.values():
+                rows.sort(key=lambda row: row[0])
         except Exception as exc:  # the mcap reader raises several types on a damaged file
             raise ConfigError(f"{path} is not a readable MCAP log: {exc}") from exc
     if xml is None:
@@ -110,15 +124,17 @@ def load(path: str | Path, fps: float = 30.0) -> Recording:
     arms = sorted(k.split("/")[1] for k in series if k.endswith("/joint_states"))
     if not arms:
         raise ConfigError(f"{path} has no /<arm>/joint_states messages")
-    t_all = np.array([t for t, _ in series[f"/{arms[0]}/joint_states"]])
+    t_all = np.array([t for t, _, _ in series[f"/{arms[0]}/joint_states"]])
     frames = np.arange(t_all[0], t_all[-1] + 1e-9, 1.0 / fps)
 
     def resample(topic: str) -> np.ndarray | None:
         if topic not in series:
             return None
-        ts = np.array([t for t, _ in series[topic]])
+        rows, value = series[topic], _SERIES[_series_kind(topic)]
+        ts = np.array([t for t, _, _ in rows])
         idx = np.clip(np.searchsorted(ts, frames, side="right") - 1, 0, len(ts) - 1)
-        return np.array([series[topic][i][1] for i in idx])
+        values = {i: value(rows[i][1](rows[i][2])) for i in np.unique(idx)}
+        return np.array([values[i] for i in idx])
 
     starts = sorted(phases)
     names = [next((n for s, n in reversed(starts) if s <= t + 1e-9), "") for t in frames]
