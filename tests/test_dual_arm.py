@@ -45,6 +45,11 @@ def test_carry_meets_the_issue_numbers(path_run):
     assert list(m["phases_start_s"]) == ["approach", "pre-grasp", "squeeze", "lift-off", "carry", "place",
                                         "release"]
     assert m["simulated_time_s"] > 20.0
+    # the carry's CPU time and wall time, each with its real-time factor (CPU can exceed wall only
+    # by other threads' work, none here)
+    assert 0 < m["cpu_time_s"] <= 1.05 * m["wall_time_s"] + 0.01
+    assert m["real_time_factor_cpu"] == pytest.approx(m["simulated_time_s"] / m["cpu_time_s"], rel=1e-5)
+    assert m["real_time_factor"] == pytest.approx(m["simulated_time_s"] / m["wall_time_s"], rel=1e-5)
 
 
 def test_figures_are_written(path_dir):

@@ -183,12 +183,13 @@ def carry(cell: Cell, out_dir: Path, *, latency: LatencyModel | list[LatencyMode
         view.attach(cw.runner, cw.world, names)
     if camera is not None:
         camera.attach(cw)
-    wall = time.perf_counter()
+    wall, cpu = time.perf_counter(), time.process_time()
     try:
         log = cw.runner.run(cw.T_world_object0, cw.phases)
     finally:
         bar.close()
     wall = time.perf_counter() - wall - (view.waited_s if view is not None else 0.0)
+    cpu = time.process_time() - cpu
     if log.stopped:
         _log.warning("dual-arm/%s stopped: %s", label, log.stopped)
     c = cell.controller
@@ -212,6 +213,10 @@ def carry(cell: Cell, out_dir: Path, *, latency: LatencyModel | list[LatencyMode
         m.update(camera.metrics())
     m["wall_time_s"] = wall
     m["real_time_factor"] = m.get("simulated_time_s", 0.0) / wall if wall > 0 else float("inf")
+    # the process's CPU time in the carry (every thread): on a shared machine the wall time also
+    # counts the other processes' turns
+    m["cpu_time_s"] = cpu
+    m["real_time_factor_cpu"] = m.get("simulated_time_s", 0.0) / cpu if cpu > 0 else float("inf")
     out_dir.mkdir(parents=True, exist_ok=True)
     if mcap_log is not None:
         with mcap_log:

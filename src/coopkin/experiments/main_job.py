@@ -44,7 +44,8 @@ def _checks(m: dict, with_targets: bool) -> list[Check]:
         Check("max joint speed", f"{m['max_joint_speed_rad_s']:.3g} rad/s", "within each joint's limit",
               m["joint_speeds_within_limits"] if with_targets else None),
         Check("dropped", str(m["dropped"]), "False", (not m["dropped"]) if with_targets else None),
-        Check("real-time factor", f"{m['real_time_factor']:.3g} x", ">= 20 x",
+        Check("real-time factor",
+              f"{m['real_time_factor']:.3g} x ({m['real_time_factor_cpu']:.3g} x in CPU time)", ">= 20 x",
               (m["real_time_factor"] >= 20) if with_targets else None),
         Check("stopped", m["stopped"] or "no", "", None),
     ]
@@ -156,7 +157,8 @@ def run(model: ArmModel | None, out_dir: Path, with_camera: bool = True, view=No
           f"{coopkin['object_position_peak_mm']:.2f} mm, "
           f"rotation {coopkin['object_rotation_peak_deg']:.3f} deg, "
           f"drift {coopkin['relative_tcp_drift_mm']:.2f} mm, dropped {coopkin['dropped']}, "
-          f"{coopkin['real_time_factor']:.1f}x real time")
+          f"{coopkin['real_time_factor']:.1f}x real time "
+          f"({coopkin['real_time_factor_cpu']:.1f}x in CPU time)")
     print(f"with the 72 ms speedj hold: object peak {hold['object_position_peak_mm']:.2f} mm, arm peaks "
           f"{', '.join(f'{v:.1f}' for v in hold['arm_tracking_error_peak_mm'].values())} mm, "
           f"dropped {hold['dropped']} (document: about 3.5 cm)")
