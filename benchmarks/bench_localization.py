@@ -8,6 +8,7 @@ rates, times on one core, and the threshold calibration on held-out seeds.
     python benchmarks/bench_localization.py --rescore c1.json c2.json --calibrate --out cal.json
     python benchmarks/bench_localization.py --rescore r1.json r2.json --thresholds cal.json --table
     python benchmarks/bench_localization.py --timing --trials 25 --seed0 100 --cpu 1  # localize alone
+    python benchmarks/bench_localization.py --seeds 35,68,136,254 --out some.json  # these seeds only
 
 Thresholds are chosen on calibration seeds only (10000 and up); reported trials use seeds from 0."""
 
@@ -233,12 +234,12 @@ def rescore(a: argparse.Namespace) -> None:
         print(variation_table(recs))
 
 
-def timing(a: argparse.Namespace, seed0: int) -> None:
-    """Wall and process CPU time of ``localize`` alone on ``--trials`` frames rendered beforehand
+def timing(a: argparse.Namespace, seeds: list[int]) -> None:
+    """Wall and process CPU time of ``localize`` alone on the ``seeds``' frames rendered beforehand
     (pinned to one core, so the process' CPU time is that core's work for it)."""
     data = []
-    for i in range(a.trials):
-        scene = sample_scene(seed0 + i)
+    for seed in seeds:
+        scene = sample_scene(seed)
         data.append((VerifiedLocalizer(scene.model()), render(scene)))
     data[0][0].localize(data[0][1], use_pose=not a.no_pose)  # compiled kernels, caches
     load0 = os.getloadavg()
@@ -248,17 +249,30 @@ def timing(a: argparse.Namespace, seed0: int) -> None:
         loc.localize(frame, use_pose=not a.no_pose)
         wall.append(time.perf_counter() - w)
         cpu.append(time.process_time() - c)
-    out = {"seed0": seed0, "frames": a.trials, "load_average": [load0, os.getloadavg()],
+    out = {"seed0": seeds[0], "frames": len(seeds), "load_average": [load0, os.getloadavg()],
            "wall_s_median": float(np.median(wall)), "wall_s_p95": float(np.percentile(wall, 95)),
            "cpu_s_median": float(np.median(cpu)), "cpu_s_p95": float(np.percentile(cpu, 95))}
     a.out.write_text(json.dumps(out, indent=1))
     print(json.dumps(out, indent=1))
 
 
+def _seed_list(text: str) -> list[int]:
+    """Scene seeds from "35,68,136" (argparse type)."""
+    try:
+        seeds = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seeds takes comma-separated integers, got {text!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"--seeds takes at least one seed, none negative, got {text!r}")
+    return seeds
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=300)
     ap.add_argument("--seed0", type=int, default=None)
+    ap.add_argument("--seeds", type=_seed_list, default=None,
+                    help="comma-separated scene seeds to run instead of --trials from --seed0")
     ap.add_argument("--calibrate", action="store_true")
     ap.add_argument("--legacy", action="store_true")
     ap.add_argument("--no-pose", action="store_true")
@@ -284,21 +298,27 @@ def main() -> None:
         for tid in [int(t.name) for t in tasks.iterdir()] if tasks.is_dir() else [0]:
             os.sched_setaffinity(tid, cpu)
     seed0 = a.seed0 if a.seed0 is not None else (CALIBRATION_SEED0 if a.calibrate else 0)
+    if a.seeds is not None and a.seed0 is not None:
+        ap.error("--seeds and --seed0 exclude each other")
+    seeds = a.seeds if a.seeds is not None else [seed0 + i for i in range(a.trials)]
+    if a.calibrate and any(s < CALIBRATION_SEED0 for s in seeds):
+        ap.error(f"--calibrate takes calibration seeds only ({CALIBRATION_SEED0} and up)")
     if a.timing:
         if a.legacy or a.calibrate:
             ap.error("--timing times the verified localizer only (no --legacy, no --calibrate)")
-        timing(a, seed0)
+        timing(a, seeds)
         return
     recs = []
     t0 = time.perf_counter()
-    for i in range(a.trials):
-        recs.append(trial(seed0 + i, a.legacy, not a.no_pose))
-        out = {"seed0": seed0, "legacy": a.legacy, "camera_pose": not a.no_pose, **summary(recs),
-               "records": recs}
+    for i, seed in enumerate(seeds):
+        recs.append(trial(seed, a.legacy, not a.no_pose))
+        out = {"seed0": seeds[0], "seeds": seeds, "legacy": a.legacy, "camera_pose": not a.no_pose,
+               **summary(recs), "records": recs}
         if (i + 1) % 5 == 0:  # the trials so far, should the run be stopped (--rescore takes them)
             a.out.write_text(json.dumps(out, indent=1))
         if (i + 1) % 20 == 0:
-            print(f"{i + 1}/{a.trials} trials, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+            print(f"{i + 1}/{len(seeds)} trials, {time.perf_counter() - t0:.0f} s", file=sys.stderr,
+                  flush=True)
     if a.calibrate and not a.legacy:
         out["calibration"] = calibrate(recs)
     a.out.write_text(json.dumps(out, indent=1))
