@@ -60,7 +60,7 @@ def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
                score=res.score, coverage=res.coverage, rival=res.rival_score, rival_z=res.rival_z,
                rival_same=res.rival_same, rival_rate_z=res.rival_rate_z, best_close=bool(close),
                explained=res.best.explained if res.best else 0.0, depth_m=res.depth_m,
-               rival_other_z=res.rival_other_z, rivals=[list(r[:5]) for r in res.rivals],
+               rival_other_z=res.rival_other_z, rivals=[list(r[:6]) for r in res.rivals],
                hypotheses=hypotheses(scene, loc, res))
     return rec
 
@@ -108,8 +108,10 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
     close_ok = np.array([r["best_close"] for r in recs])
     allowed = int(np.floor(budget * len(recs) + 1e-9))
     # One slot per kind of rival (the same object's other pose, an object elsewhere); none: score 0.
-    slot = {same: np.array([next((x for x in r["rivals"] if x[1] == same), [0.0, same, 0.0, 0.0, 0.0])
-                            for r in recs], dtype=float) for same in (True, False)}
+    # Records from before the shown pixels were kept count every rival as fully shown.
+    slot = {same: np.array([(list(next((x for x in r["rivals"] if x[1] == same), [0.0, same, 0.0, 0.0, 0.0]))
+                             + [1.0])[:6] for r in recs], dtype=float) for same in (True, False)}
+    min_shown = VerifiedParams().min_shown  # the labels' rule, not calibrated
     z = np.array(Z_GRID)
     bound = {True: z[:, None, None], False: z[None, :, None]}  # (decisive_z, elsewhere, trial)
     best = None
@@ -122,7 +124,7 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
         for same, x in slot.items():  # decide_rivals: ambiguous when any rival is
             close = (x[:, 0] >= col["score"] - far * margin) | (x[:, 0] >= floor)
             if not same:
-                close &= x[:, 4] < other_z
+                close &= (x[:, 4] < other_z) & (x[:, 5] >= min_shown)
             amb |= close & (x[:, 3 - same] < far * bound[same])
         amb &= found
         ok = found & ~amb
@@ -212,7 +214,7 @@ def rescore(a: argparse.Namespace) -> None:
     recs = [by_seed[s] for s in sorted(by_seed)]
     cal = json.loads(a.thresholds.read_text())["calibration"] if a.thresholds else {}
     keys = ("ok_score", "ambiguity_margin", "min_coverage", "rival_floor", "decisive_z",
-            "decisive_z_elsewhere", "far_m", "other_object_z")
+            "decisive_z_elsewhere", "far_m", "other_object_z", "min_shown")
     p = replace(VerifiedParams(), **{k: cal[k] for k in keys if k in cal})
     for r in recs:
         r["status"] = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p,

@@ -40,13 +40,15 @@ class Rival(NamedTuple):
     """A distinct rival of the best hypothesis: its score, whether it is another pose of the same
     object (:meth:`Decider.apart`), the paired and rate evidence against it
     (:func:`paired_z`, :func:`rate_z`), for a rival elsewhere how much more decisively a look-alike
-    explains its place than the best's (:meth:`Decider.lookalike_z`), and itself."""
+    explains its place than the best's (:meth:`Decider.lookalike_z`), the pixels it shows
+    (:attr:`Verdict.shown`) per pixel the best's pose covers, and itself."""
 
     score: float
     same: bool
     z: float = 0.0
     rate_z: float = 0.0
     other_z: float = 0.0
+    shown: float = 1.0
     hypothesis: Hypothesis | None = None
 
 
@@ -100,7 +102,7 @@ def rate_z(best: Verdict, rival: Verdict) -> float:
 
 def decide(score: float, coverage: float, rival: float, params: VerifiedParams, rival_z: float = 0.0,
            rival_same: bool = False, rival_rate_z: float = 0.0, depth_m: float = 0.0,
-           rival_other_z: float = 0.0) -> str:
+           rival_other_z: float = 0.0, rival_shown: float = 1.0) -> str:
     """Status of the best hypothesis given its score, visible coverage, best distinct rival's score,
     how decisively the data prefer the best to that rival and whether the rival is another pose
     of the same object (:func:`paired_z` against ``decisive_z``) or an object elsewhere, which may
@@ -108,13 +110,16 @@ def decide(score: float, coverage: float, rival: float, params: VerifiedParams, 
     Beyond ``far_m`` the margin and both bounds grow in proportion to the best's depth ``depth_m``
     [m] (the noise grows faster than the pixels shrink: a far difference is less certain). A rival
     elsewhere that a look-alike explains better than the best by ``other_object_z`` (``rival_other_z``)
-    is another object, not a twin: it does not make the answer ambiguous."""
+    is another object, not a twin: it does not make the answer ambiguous; nor does one that shows
+    fewer than ``min_shown`` pixels per pixel of the best's pose (``rival_shown``): no camera tells
+    what it is, and so little of it is no equal candidate."""
     if score < params.ok_score or coverage < params.min_coverage:
         return "object not found"
     far = max(1.0, depth_m / params.far_m)
     close = rival >= score - far * params.ambiguity_margin or rival >= params.rival_floor
     z, bound = (rival_z, params.decisive_z) if rival_same else (rival_rate_z, params.decisive_z_elsewhere)
-    if close and not rival_same and rival_other_z >= params.other_object_z:
+    other_object = rival_other_z >= params.other_object_z or rival_shown < params.min_shown
+    if close and not rival_same and other_object:
         return "ok"
     if close and z < far * bound:
         return "ambiguous"
@@ -126,7 +131,7 @@ def decide_rivals(score: float, coverage: float, rivals: Sequence[Rival], params
     """:func:`decide` against every rival: ambiguous when any one is close and not decisively
     beaten (that rival is returned with the status)."""
     for r in rivals:
-        status = decide(score, coverage, r.score, params, r.z, r.same, r.rate_z, depth_m, r.other_z)
+        status = decide(score, coverage, r.score, params, r.z, r.same, r.rate_z, depth_m, r.other_z, r.shown)
         if status != "ok":
             return status, r if status == "ambiguous" else None
     return decide(score, coverage, 0.0, params, depth_m=depth_m), None
@@ -271,10 +276,11 @@ class Decider:
 
     def _rival(self, best: Hypothesis, dense: Verdict, h: Hypothesis, same: bool, depth: np.ndarray,
                K: Intrinsics, plane: np.ndarray | None) -> Rival:
-        """A rival's evidence against the best: both verified densely (``dense``: the best's), and
-        for a rival elsewhere the look-alikes' evidence at both places."""
+        """A rival's evidence against the best: both verified densely (``dense``: the best's), for a
+        rival elsewhere the look-alikes' evidence at both places, and the pixels it shows."""
         v = verify(self.renderer, depth, K, h.T_camera_object, plane, self.params.paired_rays, h.segment)
         other = 0.0
         if not same:
             other = self.lookalike_z(h, depth, K, plane) - self.lookalike_z(best, depth, K, plane)
-        return Rival(h.verdict.score, same, paired_z(dense, v), rate_z(dense, v), other, h)
+        shown = v.shown / max(dense.rendered * dense.stride**2, 1)
+        return Rival(h.verdict.score, same, paired_z(dense, v), rate_z(dense, v), other, shown, h)

@@ -70,6 +70,10 @@ class VerifiedParams:
     challenge_segments: int = 2
     challenge_step: float = 0.01
     challenge_reach: float = 0.06
+    #: A rival elsewhere that shows fewer pixels than this fraction of those the best's pose covers
+    #: (less what hides it) is no equal candidate: the benchmark's twins and look-alikes are in
+    #: view when they show at least half as many pixels as the object alone (its labels' rule).
+    min_shown: float = 0.5
     distinct_mm: float = 10.0
     distinct_deg: float = 5.0
     verify: VerifyParams = field(default_factory=lambda: VerifyParams(grazing_deg=75.0))

@@ -8,7 +8,8 @@ the object would appear, and every pixel of that region is compared with the mea
   unless it is the hypothesis' own segment less than ``reach`` in front (*bulge*: the object there
   is bigger than the model, e.g. the model fitted inside a longer look-alike), which counts against;
 - *see-through*: the sensor saw past where the model says its surface is (free-space violation);
-- *missing*: the model's surface is there but the sensor returned nothing (weak evidence against);
+- *missing*: the model's surface is there, within the sensor's range, but the sensor returned
+  nothing (weak evidence against);
 - *unexplained*: outside the rendered silhouette, a measured point off the support plane, not in
   front of the object and within ``reach`` of the model's surface (the rest of a longer box, a
   flipped box's far end, a bigger look-alike).
@@ -33,7 +34,8 @@ from .model import ObjectModel
 
 
 class Verdict(NamedTuple):
-    """Per-hypothesis evidence (pixel counts at the stride used) and the derived score/coverage."""
+    """Per-hypothesis evidence (pixel counts at the stride used), the derived score/coverage, and
+    the pixels rendered at that pixel stride."""
 
     score: float
     coverage: float
@@ -44,11 +46,19 @@ class Verdict(NamedTuple):
     unexplained: int
     bulge: int = 0
     missing_weight: float = 0.3
+    rendered: int = 0
+    stride: int = 1
 
     @property
     def against(self) -> float:
         """The evidence against the hypothesis (the score's denominator less agree) [pixels]."""
         return self.see_through + self.unexplained + self.bulge + self.missing_weight * self.missing
+
+    @property
+    def shown(self) -> int:
+        """The image's pixels (full resolution) where the model's surface is rendered and nothing
+        in front of it hides it."""
+        return (self.rendered - self.occluded) * self.stride**2
 
 
 @dataclass(frozen=True)
@@ -160,7 +170,7 @@ def verify(renderer: ModelRenderer, depth: np.ndarray, K: Intrinsics, T_camera_o
     roi = renderer.roi(T_camera_object, K, rays)
     if roi is None:
         return Verdict(0.0, 0.0, 0, 0, 0, 0, 0)
-    rows, cols, _ = roi
+    rows, cols, stride = roi
     r, cos = renderer.render_incidence(T_camera_object, K, rows, cols)
     on = np.isfinite(r)
     n_on = int(on.sum())
@@ -185,6 +195,7 @@ def verify(renderer: ModelRenderer, depth: np.ndarray, K: Intrinsics, T_camera_o
     missing = on & ~any_seen & ~_beyond_silhouette(~np.isfinite(m) & ~any_seen, on)
     if p.grazing_deg is not None:  # the sensor returns nothing at grazing incidence: not evidence
         missing &= cos > np.cos(np.radians(p.grazing_deg))
+    missing &= (r >= K.z_min) & (r <= K.z_max)  # nor nearer or farther than its range
     bulge = np.zeros(r.shape, dtype=bool)
     if segment is not None:
         own = segment[rows, cols]
@@ -195,7 +206,7 @@ def verify(renderer: ModelRenderer, depth: np.ndarray, K: Intrinsics, T_camera_o
                       int(bulge.sum()))
     den = a + v + u + b + p.missing_weight * ms
     return Verdict(a / den if den > 0 else 0.0, a / n_on, a, v, ms, int(occluded.sum()), u, b,
-                   p.missing_weight)
+                   p.missing_weight, n_on, stride)
 
 
 def segment_mask(points: np.ndarray, K: Intrinsics, spacing: float) -> np.ndarray:
