@@ -3,6 +3,7 @@ scaling of the ambiguity margin and evidence bounds (a subset of benchmarks/benc
 
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from coopkin.vision.decide import decide
@@ -62,3 +63,30 @@ def test_a_twin_is_a_rival_even_when_a_flip_of_the_object_scores_higher():
     assert res.status == "ambiguous" and res.T_camera_object is None
     assert {r.same for r in res.rivals} == {True, False}
     assert res.rival_score >= res.score - VerifiedParams().ambiguity_margin
+
+
+def test_a_rival_elsewhere_that_shows_too_little_is_no_equal_candidate():
+    p = replace(VerifiedParams(), ok_score=0.9, ambiguity_margin=0.02, min_shown=0.4)
+    # A close rival elsewhere (score 0.99), never beaten decisively (decisive_z_elsewhere 1e9):
+    assert decide(1.0, 0.9, 0.99, p, 0.0, False, 0.0, rival_shown=0.6) == "ambiguous"
+    assert decide(1.0, 0.9, 0.99, p, 0.0, False, 0.0, rival_shown=0.3) == "ok"
+    # Another pose of the same object shares the object's pixels: the rule is not for it.
+    assert decide(1.0, 0.9, 0.99, p, 0.0, True, 0.0, rival_shown=0.3) == "ambiguous"
+
+
+def test_no_return_nearer_than_the_sensor_range_is_not_evidence_against():
+    from coopkin.vision.camera import Intrinsics
+    from coopkin.vision.model import box_model
+    from coopkin.vision.verify import ModelRenderer, verify
+
+    ren = ModelRenderer(box_model([0.2, 0.2, 0.2]))
+    T = np.eye(4)
+    T[2, 3] = 0.45  # the front face 0.35 m from the camera
+    near = Intrinsics.from_fov(160, 120, z_min=0.5)
+    box = ren.render(T, near, slice(0, 120), slice(0, 160))
+    depth = np.where(np.isfinite(box), np.nan, 1.0)  # a wall 1 m away, no return from the box
+    v = verify(ren, depth, near, T)
+    assert v.rendered > 0 and v.missing == 0 and v.agree == 0
+    v = verify(ren, depth, Intrinsics.from_fov(160, 120, z_min=0.3), T)
+    assert v.missing > 0.9 * v.rendered  # all but the silhouette, where the wall shows beside it
+    assert v.shown == v.rendered * v.stride**2
