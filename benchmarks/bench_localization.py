@@ -6,6 +6,7 @@ rates, times on one core, and the threshold calibration on held-out seeds.
     python benchmarks/bench_localization.py --trials 60 --legacy         # today's FPFH localizer
     python benchmarks/bench_localization.py --trials 300 --no-pose       # without T_world_camera
     python benchmarks/bench_localization.py --rescore c1.json c2.json --calibrate --out cal.json
+    # (the joint grid; min_shown is swept alone with the --thresholds or default others)
     python benchmarks/bench_localization.py --rescore r1.json r2.json --thresholds cal.json --table
     python benchmarks/bench_localization.py --timing --trials 25 --seed0 100 --cpu 1  # localize alone
     python benchmarks/bench_localization.py --seeds 35,68,136,254 --out some.json  # these seeds only
@@ -38,6 +39,8 @@ Z_GRID = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 1e9)
 FAR_GRID = (1.0, 1.5, 2.0, 1e9)
 #: Candidate look-alike evidence that makes a close rival elsewhere another object (1e9: never).
 OTHER_GRID = (0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 1e9)
+#: Candidate fractions of the best's pixels a rival elsewhere must show to count (0: all count).
+SHOWN_GRID = (0.0, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6)
 
 
 def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
@@ -144,6 +147,31 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
     return best[1]
 
 
+def redecide(r: dict, p: VerifiedParams) -> dict:
+    """A recorded trial's status decided again with the thresholds ``p``, and whether it is right
+    or a false ok."""
+    status = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p, r["depth_m"])[0]
+    ok, amb = status == "ok", r["expected"] == "ambiguous"
+    return {"status": status, "right": (status == "ambiguous") if amb else (ok and r["best_close"]),
+            "false_ok": ok and not (r["best_close"] and not amb)}
+
+
+def calibrate_shown(recs: list[dict], p: VerifiedParams, budget: float = 0.005) -> dict:
+    """``min_shown`` alone, the other thresholds as ``p``: the most right answers on the calibration
+    trials among the settings whose false ok stay within ``budget`` (when none do, the fewest
+    false ok), ties towards the smaller fraction (fewer rivals dismissed)."""
+    allowed = int(np.floor(budget * len(recs) + 1e-9))
+    best = None
+    for m in SHOWN_GRID:
+        q = replace(p, min_shown=m)
+        again = [redecide(r, q) for r in recs]
+        right, false_ok = sum(x["right"] for x in again), sum(x["false_ok"] for x in again)
+        key = (-max(false_ok - allowed, 0), right, -false_ok)
+        if best is None or key > best[0]:
+            best = (key, {"min_shown": m, "right": right / len(recs), "false_ok": false_ok / len(recs)})
+    return best[1]
+
+
 def variation_table(recs: list[dict]) -> str:
     """Markdown rows of right / false ok / ambiguous / not found per scene variation (the arm links
     and clutter of each scene are drawn again from its seed)."""
@@ -217,17 +245,13 @@ def rescore(a: argparse.Namespace) -> None:
             "decisive_z_elsewhere", "far_m", "other_object_z", "min_shown")
     p = replace(VerifiedParams(), **{k: cal[k] for k in keys if k in cal})
     for r in recs:
-        r["status"] = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p,
-                                    r["depth_m"])[0]
-        ok = r["status"] == "ok"
-        amb = r["expected"] == "ambiguous"
-        r["right"] = (r["status"] == "ambiguous") if amb else (ok and r["best_close"])
-        r["false_ok"] = ok and not (r["best_close"] and not amb)
+        r.update(redecide(r, p))
     out = {"files": [str(f) for f in a.rescore], "thresholds": cal, **summary(recs), "records": recs}
     if a.calibrate:
         if any(r["seed"] < CALIBRATION_SEED0 for r in recs):
             sys.exit("bench_localization: --calibrate with --rescore takes calibration seeds only")
         out["calibration"] = calibrate(recs)
+        out["calibration_min_shown"] = calibrate_shown(recs, p)
     a.out.write_text(json.dumps(out, indent=1))
     if a.figure:
         figure(recs, a.figure, p)
