@@ -71,9 +71,13 @@ class VerifiedParams:
     challenge_step: float = 0.01
     challenge_reach: float = 0.06
     #: A rival elsewhere that shows fewer pixels than this fraction of those the best's pose covers
-    #: (less what hides it) is no equal candidate: the benchmark's twins and look-alikes are in
-    #: view when they show at least half as many pixels as the object alone (its labels' rule).
-    min_shown: float = 0.5
+    #: (less what hides it) is no equal candidate (the benchmark's twins and look-alikes are in view
+    #: when they show at least half as many pixels as the object alone; noise hides a few more).
+    #: Calibrated on seeds 10000-10199, the other thresholds as here (bench_localization.py
+    #: --rescore ... --calibrate, calibrate_shown): 0.30-0.40 give 175 right / 2 false ok there
+    #: (off: 173 / 2), 0.45 and up 178 / 3 (a look-alike no camera tells apart, showing 0.42, seed
+    #: 10075); the smallest of the best is kept.
+    min_shown: float = 0.3
     distinct_mm: float = 10.0
     distinct_deg: float = 5.0
     verify: VerifyParams = field(default_factory=lambda: VerifyParams(grazing_deg=75.0))
