@@ -90,3 +90,20 @@ def test_no_return_nearer_than_the_sensor_range_is_not_evidence_against():
     v = verify(ren, depth, Intrinsics.from_fov(160, 120, z_min=0.3), T)
     assert v.missing > 0.9 * v.rendered  # all but the silhouette, where the wall shows beside it
     assert v.shown == v.rendered * v.stride**2
+
+
+def test_a_lookalike_that_shows_a_fifth_of_the_objects_pixels_leaves_the_answer_ok():
+    # Seed 10083 (calibration): a look-alike elsewhere fits at 0.997 but shows 0.20 of the pixels
+    # the best's pose covers (bench_localization.py records at 78659e1); without the rule it made
+    # the answer ambiguous.
+    scene = sample_scene(10083)
+    assert scene.expected == "ok"
+    frame, model = render(scene), scene.model()
+    res = VerifiedLocalizer(model).localize(frame)
+    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    assert res.status == "ok" and j["right"]
+    elsewhere = [r for r in res.rivals if not r.same]
+    assert elsewhere and elsewhere[0].shown < VerifiedParams().min_shown
+    assert elsewhere[0].score >= res.score - VerifiedParams().ambiguity_margin
+    off = VerifiedLocalizer(model, replace(VerifiedParams(), min_shown=0.0)).localize(frame)
+    assert off.status == "ambiguous"
