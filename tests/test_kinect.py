@@ -31,3 +31,21 @@ def test_lateral_shifts_follow_the_lateral_sigma():
     # |N(0, 0.8)| < 0.5: P = 2 Phi(0.625) - 1
     assert abs(p - 0.468) < 0.01
     assert abs(shift.mean()) < 0.01 and abs(shift.std() - 0.85) < 0.02  # rint(N(0, 0.8)): 0.85
+
+
+def test_a_pixels_row_and_column_shifts_are_independent_and_widen_with_the_incidence():
+    noise = KinectNoise(inv_depth_step=1e-9, a=0.0, b=0.0, c=0.0)  # lateral resampling alone
+    r, c = np.mgrid[0:480, 0:640]
+    depth = 1.0 + 0.04 * (r % 16) + 0.002 * (c % 16)  # depth encodes the row and the column (mod 16)
+    theta = np.full(depth.shape, np.radians(60.0))
+    out = noise.apply(depth, theta, 0.5, 4.5, np.random.default_rng(9)).astype(float) - 1.0
+    rows = np.floor(out / 0.04 + 0.1)
+    dr, dc = rows - r % 16, np.rint((out - 0.04 * rows) / 0.002) - c % 16
+    inner = ((r % 16 >= 4) & (r % 16 <= 11) & (c % 16 >= 4) & (c % 16 <= 11)
+             & (r >= 20) & (r < 460) & (c >= 20) & (c < 620))  # no wrap, no clipping at the border
+    dr, dc = dr[inner], dc[inner]
+    sigma = float(noise.lateral_sigma_px(np.radians(60.0)))  # 0.87 px
+    expected = np.sqrt(sigma**2 + 1 / 12)  # rint(N(0, sigma)): 0.917
+    assert abs(dr.std() - expected) < 0.015 and abs(dc.std() - expected) < 0.015
+    assert abs(dr.mean()) < 0.01 and abs(dc.mean()) < 0.01
+    assert abs(np.corrcoef(dr, dc)[0, 1]) < 0.015
