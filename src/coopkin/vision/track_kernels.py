@@ -1,6 +1,7 @@
 """The tracker's per-frame path in compiled code (numba): the measured points of a region of the
 organized depth image (no full-cloud conversion), a closest-model-point grid built once per model,
-robust point-to-plane ICP on that grid, and the particles' depth likelihood."""
+robust point-to-plane ICP on that grid, the model points a pose shows the camera, the particles'
+depth likelihood and their Gaussian distance to the ICP measurement."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from scipy.spatial import cKDTree
 
 from .._small_linalg import cholesky_solve
 from .camera import Intrinsics
+from .se3 import log_into, rodrigues
 
 #: Cell size of the closest-point grid [m]: the nearest model point is looked up per cell, and a
 #: point-to-plane residual does not depend on where on the same face that model point lies.
@@ -98,21 +100,9 @@ def icp_grid(source: np.ndarray, grid: ClosestPointGrid, points: np.ndarray, nor
 @njit(cache=True)
 def _apply_step(x, T):  # pragma: no cover - compiled
     """[exp(x[:3]), x[3:]] T: the step (rotation vector, translation) as the ICP applies it (R,
-    then + t), on the left of the 4x4 transform T (Rodrigues' formula, written out)."""
-    th = np.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2)
-    R = np.eye(3)
-    if th > 1e-12:
-        k0, k1, k2 = x[0] / th, x[1] / th, x[2] / th
-        s, c = np.sin(th), 1.0 - np.cos(th)
-        R[0, 0] = 1.0 - c * (k1 * k1 + k2 * k2)
-        R[1, 1] = 1.0 - c * (k0 * k0 + k2 * k2)
-        R[2, 2] = 1.0 - c * (k0 * k0 + k1 * k1)
-        R[0, 1] = -s * k2 + c * k0 * k1
-        R[1, 0] = s * k2 + c * k0 * k1
-        R[0, 2] = s * k1 + c * k0 * k2
-        R[2, 0] = -s * k1 + c * k0 * k2
-        R[1, 2] = -s * k0 + c * k1 * k2
-        R[2, 1] = s * k0 + c * k1 * k2
+    then + t), on the left of the 4x4 transform T."""
+    R = np.empty((3, 3))
+    rodrigues(x[0], x[1], x[2], R)
     out = np.zeros((4, 4))
     out[3, 3] = 1.0
     for i in range(3):
@@ -238,3 +228,83 @@ def _ll_kernel(depth, fx, fy, cx, cy, R, p, pts, s, margin, ll_miss, ll_hidden):
         ll[k] = total
         match[k] = good / max(judged, 1)
     return ll, match
+
+
+def facing_points(points: np.ndarray, normals: np.ndarray, R: np.ndarray, p: np.ndarray,
+                  cell: float) -> np.ndarray:
+    """Indices of the model ``points`` (object frame, ``normals``) that face the camera at the pose
+    (R, p), thinned by a z-buffer of ``cell`` [rad] (tangent-plane) cells: the nearest point per
+    cell, in the cells' order (u, then v)."""
+    return _facing_kernel(points, normals, np.ascontiguousarray(R, dtype=np.float64),
+                          np.ascontiguousarray(p, dtype=np.float64), cell)
+
+
+@njit(cache=True)
+def _facing_kernel(points, normals, R, p, cell):  # pragma: no cover - compiled
+    m = points.shape[0]
+    idx = np.empty(m, np.int64)
+    key = np.empty(m, np.int64)
+    z = np.empty(m)
+    k = 0
+    for i in range(m):
+        c0 = R[0, 0] * points[i, 0] + R[0, 1] * points[i, 1] + R[0, 2] * points[i, 2] + p[0]
+        c1 = R[1, 0] * points[i, 0] + R[1, 1] * points[i, 1] + R[1, 2] * points[i, 2] + p[1]
+        c2 = R[2, 0] * points[i, 0] + R[2, 1] * points[i, 1] + R[2, 2] * points[i, 2] + p[2]
+        n0 = R[0, 0] * normals[i, 0] + R[0, 1] * normals[i, 1] + R[0, 2] * normals[i, 2]
+        n1 = R[1, 0] * normals[i, 0] + R[1, 1] * normals[i, 1] + R[1, 2] * normals[i, 2]
+        n2 = R[2, 0] * normals[i, 0] + R[2, 1] * normals[i, 1] + R[2, 2] * normals[i, 2]
+        if -(n0 * c0 + n1 * c1 + n2 * c2) <= 0:
+            continue
+        idx[k] = i
+        key[k] = np.int64(np.floor(c0 / c2 / cell)) * 1_000_003 + np.int64(np.floor(c1 / c2 / cell))
+        z[k] = c2
+        k += 1
+    order = np.argsort(key[:k])
+    keep = np.empty(k, np.int64)
+    n = 0
+    j = 0
+    while j < k:
+        best = order[j]
+        e = j + 1
+        while e < k and key[order[e]] == key[best]:
+            if z[order[e]] < z[best]:
+                best = order[e]
+            e += 1
+        keep[n] = idx[best]
+        n += 1
+        j = e
+    return keep[:n]
+
+
+def measurement_distance(R: np.ndarray, p: np.ndarray, R_m: np.ndarray, p_m: np.ndarray,
+                         info: np.ndarray) -> np.ndarray:
+    """Per particle (rotations R (n, 3, 3), positions p (n, 3); T_camera_object) the squared
+    Mahalanobis distance d^T info d of its step d = (rotation vector, translation) from the
+    measurement (R_m, p_m): T_object_camera(particle) T_camera_object(measurement)."""
+    f = np.float64
+    return _distance_kernel(np.ascontiguousarray(R, dtype=f), np.ascontiguousarray(p, dtype=f),
+                            np.ascontiguousarray(R_m, dtype=f), np.ascontiguousarray(p_m, dtype=f),
+                            np.ascontiguousarray(info, dtype=f))
+
+
+@njit(cache=True)
+def _distance_kernel(R, p, R_m, p_m, info):  # pragma: no cover - compiled
+    n = R.shape[0]
+    out = np.empty(n)
+    D = np.empty((3, 3))
+    q = np.empty(4)
+    d = np.empty(6)
+    for k in range(n):
+        r = R[k]
+        for i in range(3):
+            for j in range(3):
+                D[i, j] = r[0, i] * R_m[0, j] + r[1, i] * R_m[1, j] + r[2, i] * R_m[2, j]
+            d[3 + i] = (r[0, i] * (p_m[0] - p[k, 0]) + r[1, i] * (p_m[1] - p[k, 1])
+                        + r[2, i] * (p_m[2] - p[k, 2]))
+        log_into(D, q, d[:3])
+        acc = 0.0
+        for i in range(6):
+            for j in range(6):
+                acc += d[i] * info[i, j] * d[j]
+        out[k] = acc
+    return out

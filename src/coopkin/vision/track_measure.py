@@ -12,8 +12,15 @@ from ..spatial import transform_inverse
 from .camera import DepthFrame
 from .model import ObjectModel
 from .outline import outline_offset
-from .se3 import so3_exp, so3_log
-from .track_kernels import ClosestPointGrid, depth_log_likelihood, icp_grid, roi_points
+from .se3 import so3_exp
+from .track_kernels import (
+    ClosestPointGrid,
+    depth_log_likelihood,
+    facing_points,
+    icp_grid,
+    measurement_distance,
+    roi_points,
+)
 from .track_params import LL_HIDDEN, LL_MISS, TEMPERATURE_POINTS, TrackerParams
 from .verify import ModelRenderer
 
@@ -29,23 +36,12 @@ class FrameMeasurement:
         self.rng = rng
         self.grid = ClosestPointGrid.build(model.points, max(params.refine_distance, params.refine_coarse))
         self.renderer = ModelRenderer(model)
+        self.radius = model.radius
         self.segment = np.zeros((0, 3))
 
     def visible_points(self, T: np.ndarray) -> np.ndarray:
         """Model points facing the camera at pose T, thinned by a coarse z-buffer (object frame)."""
-        R, p = T[:3, :3], T[:3, 3]
-        pc = self.model.points @ R.T + p
-        facing = np.einsum("ij,ij->i", self.model.normals @ R.T, -pc) > 0
-        idx = np.nonzero(facing)[0]
-        if idx.size == 0:
-            return self.model.points[:0]
-        pts = pc[idx]
-        cell = 0.01
-        uv = np.floor(pts[:, :2] / pts[:, 2:3] / (cell / 1.5)).astype(np.int64)
-        key = uv[:, 0] * 1_000_003 + uv[:, 1]
-        order = np.argsort(pts[:, 2])
-        _, first = np.unique(key[order], return_index=True)
-        keep = idx[order[first]]
+        keep = facing_points(self.model.points, self.model.normals, T[:3, :3], T[:3, 3], 0.01 / 1.5)
         if keep.size > self.params.model_points:
             keep = self.rng.choice(keep, self.params.model_points, replace=False)
         return self.model.points[keep]
@@ -75,7 +71,7 @@ class FrameMeasurement:
         widest = np.diag(np.r_[np.full(3, pr.icp_sigma_rotation**-2), np.full(3, pr.icp_sigma_position**-2)])
         if T[2, 3] <= 0:
             return T, widest
-        pts = roi_points(frame.depth, frame.intrinsics, T[:3, 3], self.model.radius + 0.02, pr.roi_stride)
+        pts = roi_points(frame.depth, frame.intrinsics, T[:3, 3], self.radius + 0.02, pr.roi_stride)
         if plane is not None and pts.shape[0]:
             # The support plane's own points (within its noise, which grows with depth squared)
             # would be matched to the faces standing on it and pull the fit along them.
@@ -117,11 +113,7 @@ class FrameMeasurement:
         R[idx] = np.swapaxes(R_oc, 1, 2)
         t_oc = -(R_step @ (R_m.T @ p_m)) + d[:, 3:]
         p[idx] = -np.einsum("kji,kj->ki", R_oc, t_oc)
-        # Each particle's step from the measurement: D = T_object_camera(particle) T_camera_object(meas).
-        D_R = np.swapaxes(R, 1, 2) @ R_m
-        D_t = np.einsum("kji,kj->ki", R, p_m - p)
-        delta = np.hstack([so3_log(D_R), D_t])
-        m2 = np.einsum("ki,ij,kj->k", delta, info, delta)
+        m2 = measurement_distance(R, p, R_m, p_m, info)
         return np.logaddexp(-0.5 * m2, -0.5 * pr.icp_gate**2)
 
     def weak_direction(self, info: np.ndarray) -> np.ndarray | None:

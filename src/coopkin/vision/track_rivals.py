@@ -9,13 +9,15 @@ support plane (:func:`settled`)."""
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 
-from ..spatial import make_transform, rotvec_to_matrix
+from ..spatial import make_transform
 from .camera import DepthFrame
 from .hypotheses import distinct_turns
+from .se3 import so3_exp
 from .track_measure import FrameMeasurement
 from .verify import segment_explained, verify
 
@@ -57,18 +59,22 @@ def settled(T_camera_object: np.ndarray, points: np.ndarray,
     ``points`` (object frame) so that its axis nearest the plane's normal is along it, then moved
     along the normal until its lowest point touches the plane; with the tilt [rad] and the height
     [m] of the lowest point above the plane (negative: below) that this removed."""
-    k = np.linalg.norm(plane[:3])
+    k = math.sqrt(plane[0] ** 2 + plane[1] ** 2 + plane[2] ** 2)
     n, d = plane[:3] / k, plane[3] / k
-    R = T_camera_object[:3, :3]
-    i = int(np.argmax(np.abs(R.T @ n)))
-    a = R[:, i] * np.sign(R[:, i] @ n)
-    axis = np.cross(a, n)
-    s = min(float(np.linalg.norm(axis)), 1.0)
-    tilt = float(np.arcsin(s))
-    A = rotvec_to_matrix(axis / s * tilt) if s > 1e-12 else np.eye(3)
-    c = R @ points.mean(axis=0) + T_camera_object[:3, 3]
-    T = make_transform(A @ R, A @ (T_camera_object[:3, 3] - c) + c)
-    height = float(((points @ T[:3, :3].T + T[:3, 3]) @ n + d).min())
+    R, t = T_camera_object[:3, :3], T_camera_object[:3, 3]
+    along = R.T @ n
+    i = int(np.argmax(np.abs(along)))
+    a = R[:, i] * np.sign(along[i])
+    axis = np.array([a[1] * n[2] - a[2] * n[1], a[2] * n[0] - a[0] * n[2], a[0] * n[1] - a[1] * n[0]])
+    s = min(math.sqrt(axis @ axis), 1.0)
+    tilt = math.asin(s)
+    A = so3_exp((axis / s * tilt)[None])[0] if s > 1e-12 else np.eye(3)
+    c = R @ (points.T @ np.full(points.shape[0], 1.0 / points.shape[0])) + t  # a mean; @ is ~10x faster
+    T = np.eye(4)
+    T[:3, :3] = A @ R
+    T[:3, 3] = A @ (t - c) + c
+    # The lowest point: min over the points of their height (n . x + d) at the turned pose.
+    height = float((points @ (T[:3, :3].T @ n)).min() + T[:3, 3] @ n + d)
     T[:3, 3] -= height * n
     return T, tilt, height
 

@@ -23,13 +23,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..spatial import matrix_to_rotvec, rotvec_to_matrix
 from .camera import DepthFrame, backproject
 from .cloud import frame_cloud, to_o3d
 from .hypotheses import support_plane
 from .localize import Localizer
 from .model import ObjectModel, rotation_error_deg
-from .se3 import mean_rotation, so3_exp
+from .se3 import mean_rotation, so3_exp, so3_log
 from .track_measure import FrameMeasurement
 from .track_params import TrackerParams
 from .track_rivals import Rival, RivalTurns, explained, settled, slid
@@ -144,8 +143,8 @@ class ParticleTracker:
         dt = frame.t - self._last_t if self._last_t is not None else 0.0
         n = pr.particles
         self.p = self.p + self.velocity * dt + self.rng.normal(scale=pr.sigma_position, size=(n, 3))
-        self.R = so3_exp(self.rng.normal(scale=pr.sigma_rotation, size=(n, 3))) @ rotvec_to_matrix(
-            self.rate * dt) @ self.R
+        R_rate = so3_exp((self.rate * dt)[None])[0]
+        self.R = so3_exp(self.rng.normal(scale=pr.sigma_rotation, size=(n, 3))) @ R_rate @ self.R
         ll_icp = np.zeros(n)
         pts = self.measure.visible_points(self.estimate)
         if pr.refine:
@@ -153,7 +152,7 @@ class ParticleTracker:
             # measurement of the filter: it weights the particles and proposes some of them; it
             # does not replace them.
             T_prior = np.eye(4)
-            T_prior[:3, :3] = rotvec_to_matrix(self.rate * dt) @ self.estimate[:3, :3]
+            T_prior[:3, :3] = R_rate @ self.estimate[:3, :3]
             T_prior[:3, 3] = self.estimate[:3, 3] + self.velocity * dt
             T_meas, info = self.measure.refine(frame, T_prior, self.plane)
             self._weak = self.measure.weak_direction(info)
@@ -178,7 +177,7 @@ class ParticleTracker:
         if dt > 0:
             a = pr.velocity_gain
             self.velocity = (1 - a) * self.velocity + a * (T[:3, 3] - self.estimate[:3, 3]) / dt
-            self.rate = (1 - a) * self.rate + a * matrix_to_rotvec(T[:3, :3] @ self.estimate[:3, :3].T) / dt
+            self.rate = (1 - a) * self.rate + a * so3_log((T[:3, :3] @ self.estimate[:3, :3].T)[None])[0] / dt
         if self._resting:
             T = self._rest(T)
         self.estimate = T
