@@ -1,13 +1,28 @@
 """The tracker's compiled per-frame path against the plain implementations it replaces."""
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from coopkin.spatial import make_transform, rot_x, rot_z, transform_inverse
+from coopkin.spatial import (
+    make_transform,
+    matrix_to_quaternion,
+    quaternion_to_matrix,
+    rot_x,
+    rot_z,
+    transform_inverse,
+)
 from coopkin.vision.camera import Intrinsics, backproject
 from coopkin.vision.icp import icp_point_to_plane
 from coopkin.vision.model import box_model, l_block_model, rotation_error_deg
-from coopkin.vision.se3 import so3_exp
-from coopkin.vision.track_kernels import ClosestPointGrid, depth_log_likelihood, icp_grid, roi_points
+from coopkin.vision.se3 import mean_rotation, quaternions, so3_exp, so3_log
+from coopkin.vision.track_kernels import (
+    ClosestPointGrid,
+    depth_log_likelihood,
+    facing_points,
+    icp_grid,
+    measurement_distance,
+    roi_points,
+)
 
 K = Intrinsics.from_fov()
 
@@ -83,3 +98,62 @@ def test_depth_likelihood_matches_the_vectorised_reference():
     ref_match = (judged & (np.abs(r) < 2 * s)).sum(axis=1) / np.maximum(judged.sum(axis=1), 1)
     assert 0 < inside.mean() < 1 and (inside & ~used).any()
     assert np.allclose(ll, ref) and np.allclose(match, ref_match)
+
+
+def _rotations(rng) -> np.ndarray:
+    """Random rotations and the hard cases: half turns, just below them, near the identity."""
+    axes = rng.normal(size=(50, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    w = np.vstack([rng.normal(size=(500, 3)), axes * np.pi, axes * (np.pi - 1e-7), axes * 1e-9,
+                   np.zeros((1, 3))])
+    return Rotation.from_rotvec(w).as_matrix()
+
+
+def test_compiled_rotations_match_scipy_at_half_turns_and_the_identity():
+    rng = np.random.default_rng(4)
+    R = _rotations(rng)
+    q, ref = quaternions(R), matrix_to_quaternion(R)
+    assert np.all(q[:, 0] >= 0) and np.allclose(np.linalg.norm(q, axis=1), 1.0)
+    # The same quaternion (at a half turn w = 0 and q, -q are both the package's answer).
+    assert np.minimum(np.abs(q - ref).max(axis=1), np.abs(q + ref).max(axis=1)).max() < 1e-12
+    w = so3_log(R)
+    assert np.abs(so3_exp(w) - R).max() < 1e-12
+    assert np.linalg.norm(w, axis=1).max() <= np.pi + 1e-12
+    assert np.abs(so3_exp(w) - Rotation.from_rotvec(w).as_matrix()).max() < 1e-12
+    weights = rng.random(60)
+    Q = matrix_to_quaternion(R[:60]) * np.sqrt(weights)[:, None]
+    M_ref = quaternion_to_matrix(np.linalg.eigh(Q.T @ Q)[1][:, -1])
+    assert np.abs(mean_rotation(R[:60], weights) - M_ref).max() < 1e-12
+
+
+def test_facing_points_are_the_nearest_facing_point_per_cell():
+    rng = np.random.default_rng(5)
+    for model in (box_model((0.2, 0.15, 0.1), 3000), l_block_model(3000)):
+        for _ in range(20):
+            R = so3_exp(rng.normal(size=(1, 3)) * 2)[0]
+            p = np.r_[rng.uniform(-0.3, 0.3, 2), rng.uniform(0.6, 2.5)]
+            pc = model.points @ R.T + p
+            facing = np.nonzero(np.einsum("ij,ij->i", model.normals @ R.T, -pc) > 0)[0]
+            cell = 0.01 / 1.5
+            uv = np.floor(pc[facing, :2] / pc[facing, 2:3] / cell).astype(np.int64)
+            key = uv[:, 0] * 1_000_003 + uv[:, 1]
+            order = np.argsort(pc[facing, 2])
+            _, first = np.unique(key[order], return_index=True)
+            got = facing_points(model.points, model.normals, R, p, cell)
+            assert 20 < got.size < facing.size
+            assert np.array_equal(got, facing[order[first]])
+
+
+def test_measurement_distance_is_the_mahalanobis_distance_of_the_step():
+    rng = np.random.default_rng(6)
+    n = 100
+    R = so3_exp(rng.normal(scale=0.4, size=(n, 3)))
+    p = rng.normal(scale=0.02, size=(n, 3))
+    R_m, p_m = so3_exp(rng.normal(size=(1, 3)))[0], rng.normal(size=3)
+    A = rng.normal(size=(6, 6))
+    info = A @ A.T
+    # T_object_camera(particle) T_camera_object(measurement) = [R^T R_m, R^T (p_m - p)].
+    delta = np.hstack([Rotation.from_matrix(np.swapaxes(R, 1, 2) @ R_m).as_rotvec(),
+                       np.einsum("kji,kj->ki", R, p_m - p)])
+    ref = np.einsum("ki,ij,kj->k", delta, info, delta)
+    assert np.allclose(measurement_distance(R, p, R_m, p_m, info), ref, rtol=1e-12)

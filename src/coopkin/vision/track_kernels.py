@@ -166,12 +166,16 @@ def _icp_kernel(src, grid, lo, cell, mp, mn, T0, dist, iterations, c, tol):  # p
             a[2] = p[0] * n[1] - p[1] * n[0]
             a[3], a[4], a[5] = n[0], n[1], n[2]
             for r in range(6):
-                g[r] += w * a[r] * b
-                for s in range(6):
-                    H[r, s] += w * a[r] * a[s]
+                wa = w * a[r]
+                g[r] += wa * b
+                for s in range(r, 6):
+                    H[r, s] += wa * a[s]
             used += 1
             sw += w
             swr += w * b * b
+        for r in range(6):
+            for s in range(r):
+                H[r, s] = H[s, r]
         if used < 6:
             break
         x = _solve_spd(H, g)

@@ -37,6 +37,9 @@ class FrameMeasurement:
         self.grid = ClosestPointGrid.build(model.points, max(params.refine_distance, params.refine_coarse))
         self.renderer = ModelRenderer(model)
         self.radius = model.radius
+        #: The information of the widest ICP noise (rotation vector, translation): see :class:`TrackerParams`.
+        self.widest = np.diag(np.r_[np.full(3, params.icp_sigma_rotation**-2),
+                                    np.full(3, params.icp_sigma_position**-2)])
         self.segment = np.zeros((0, 3))
 
     def visible_points(self, T: np.ndarray) -> np.ndarray:
@@ -68,7 +71,7 @@ class FrameMeasurement:
         ``refine_points`` of them, none on the support ``plane`` (n, d) when known) onto the model,
         from T: the fitted T_camera_object and its information (see :class:`TrackerParams`)."""
         pr = self.params
-        widest = np.diag(np.r_[np.full(3, pr.icp_sigma_rotation**-2), np.full(3, pr.icp_sigma_position**-2)])
+        widest = self.widest.copy()
         if T[2, 3] <= 0:
             return T, widest
         pts = roi_points(frame.depth, frame.intrinsics, T[:3, 3], self.radius + 0.02, pr.roi_stride)
