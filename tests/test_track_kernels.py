@@ -70,6 +70,11 @@ def test_roi_points_are_the_backprojected_pixels_near_the_centre():
     assert got.shape[0] > 100
     assert np.allclose(np.sort(got, axis=0), np.sort(ref, axis=0))
     assert abs(roi_points(depth, K, centre, radius, 2).shape[0] / got.shape[0] - 0.25) < 0.05
+    plane = np.array([0.0, 0.1, -1.0, 1.2])  # through the region, tilted, not unit (taken as it is)
+    above = roi_points(depth, K, centre, radius, 1, plane, 0.003, 0.0025)
+    keep = ref @ plane[:3] + plane[3] > 0.003 + 0.0025 * ref[:, 2] ** 2
+    assert 0 < keep.sum() < keep.size
+    assert np.allclose(np.sort(above, axis=0), np.sort(ref[keep], axis=0))
 
 
 def test_depth_likelihood_matches_the_vectorised_reference():

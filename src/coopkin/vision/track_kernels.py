@@ -43,20 +43,25 @@ class ClosestPointGrid:
         return cls(np.ascontiguousarray(idx.reshape(shape)), lo, cell, margin)
 
 
-def roi_points(depth: np.ndarray, K: Intrinsics, centre: np.ndarray, radius: float,
-               stride: int) -> np.ndarray:
+def roi_points(depth: np.ndarray, K: Intrinsics, centre: np.ndarray, radius: float, stride: int,
+               plane: np.ndarray | None = None, margin: float = 0.0,
+               margin_per_m2: float = 0.0) -> np.ndarray:
     """Camera-frame points (N, 3) of the valid pixels (every ``stride``-th row and column) within
-    ``radius`` [m] of ``centre`` (camera frame, in front of the camera)."""
+    ``radius`` [m] of ``centre`` (camera frame, in front of the camera); with a ``plane`` (n, d),
+    only those more than ``margin`` + ``margin_per_m2`` z^2 [m] above it (z: the point's depth)."""
     c = np.asarray(centre, dtype=np.float64)
     u, v = K.fx * c[0] / c[2] + K.cx, K.fy * c[1] / c[2] + K.cy
     hu, hv = K.fx * radius / c[2], K.fy * radius / c[2]
     r0, r1 = max(int(v - hv), 0), min(int(v + hv) + 1, K.height)
     c0, c1 = max(int(u - hu), 0), min(int(u + hu) + 1, K.width)
-    return _roi_kernel(depth, K.fx, K.fy, K.cx, K.cy, r0, r1, c0, c1, stride, c, radius)
+    pl = np.zeros(4) if plane is None else np.asarray(plane, dtype=np.float64)
+    return _roi_kernel(depth, K.fx, K.fy, K.cx, K.cy, r0, r1, c0, c1, stride, c, radius,
+                       plane is not None, pl, margin, margin_per_m2)
 
 
 @njit(cache=True)
-def _roi_kernel(depth, fx, fy, cx, cy, r0, r1, c0, c1, stride, c, radius):  # pragma: no cover - compiled
+def _roi_kernel(depth, fx, fy, cx, cy, r0, r1, c0, c1, stride, c, radius, use_plane, pl, m0,
+                m2):  # pragma: no cover - compiled
     n = ((r1 - r0 + stride - 1) // stride) * ((c1 - c0 + stride - 1) // stride)
     out = np.empty((max(n, 0), 3))
     k = 0
@@ -68,9 +73,12 @@ def _roi_kernel(depth, fx, fy, cx, cy, r0, r1, c0, c1, stride, c, radius):  # pr
                 continue
             x = (j - cx) / fx * z
             y = (i - cy) / fy * z
-            if (x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2 < r2:
-                out[k, 0], out[k, 1], out[k, 2] = x, y, z
-                k += 1
+            if (x - c[0]) ** 2 + (y - c[1]) ** 2 + (z - c[2]) ** 2 >= r2:
+                continue
+            if use_plane and not x * pl[0] + y * pl[1] + z * pl[2] + pl[3] > m0 + m2 * z * z:
+                continue
+            out[k, 0], out[k, 1], out[k, 2] = x, y, z
+            k += 1
     return out[:k]
 
 
@@ -141,30 +149,31 @@ def _icp_kernel(src, grid, lo, cell, mp, mn, T0, dist, iterations, c, tol):  # p
         sw = 0.0
         swr = 0.0
         a = np.empty(6)
-        p = np.empty(3)
         for i in range(src.shape[0]):
-            for r in range(3):
-                p[r] = T[r, 0] * src[i, 0] + T[r, 1] * src[i, 1] + T[r, 2] * src[i, 2] + T[r, 3]
-            ix = int((p[0] - lo[0]) / cell)
-            iy = int((p[1] - lo[1]) / cell)
-            iz = int((p[2] - lo[2]) / cell)
+            s0, s1, s2 = src[i, 0], src[i, 1], src[i, 2]
+            p0 = T[0, 0] * s0 + T[0, 1] * s1 + T[0, 2] * s2 + T[0, 3]
+            p1 = T[1, 0] * s0 + T[1, 1] * s1 + T[1, 2] * s2 + T[1, 3]
+            p2 = T[2, 0] * s0 + T[2, 1] * s1 + T[2, 2] * s2 + T[2, 3]
+            ix = int((p0 - lo[0]) / cell)
+            iy = int((p1 - lo[1]) / cell)
+            iz = int((p2 - lo[2]) / cell)
             if ix < 0 or iy < 0 or iz < 0 or ix >= nx or iy >= ny or iz >= nz:
                 continue
             j = grid[ix, iy, iz]
             if j < 0:
                 continue
-            q = mp[j]
-            n = mn[j]
-            if (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2 > d2max:
+            q0, q1, q2 = mp[j, 0], mp[j, 1], mp[j, 2]
+            n0, n1, n2 = mn[j, 0], mn[j, 1], mn[j, 2]
+            if (p0 - q0) ** 2 + (p1 - q1) ** 2 + (p2 - q2) ** 2 > d2max:
                 continue
-            b = n[0] * (q[0] - p[0]) + n[1] * (q[1] - p[1]) + n[2] * (q[2] - p[2])
+            b = n0 * (q0 - p0) + n1 * (q1 - p1) + n2 * (q2 - p2)
             if abs(b) >= c:
                 continue
             w = (1.0 - (b / c) ** 2) ** 2
-            a[0] = p[1] * n[2] - p[2] * n[1]
-            a[1] = p[2] * n[0] - p[0] * n[2]
-            a[2] = p[0] * n[1] - p[1] * n[0]
-            a[3], a[4], a[5] = n[0], n[1], n[2]
+            a[0] = p1 * n2 - p2 * n1
+            a[1] = p2 * n0 - p0 * n2
+            a[2] = p0 * n1 - p1 * n0
+            a[3], a[4], a[5] = n0, n1, n2
             for r in range(6):
                 wa = w * a[r]
                 g[r] += wa * b

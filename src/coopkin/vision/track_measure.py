@@ -74,12 +74,10 @@ class FrameMeasurement:
         widest = self.widest.copy()
         if T[2, 3] <= 0:
             return T, widest
-        pts = roi_points(frame.depth, frame.intrinsics, T[:3, 3], self.radius + 0.02, pr.roi_stride)
-        if plane is not None and pts.shape[0]:
-            # The support plane's own points (within its noise, which grows with depth squared)
-            # would be matched to the faces standing on it and pull the fit along them.
-            margin = pr.plane_margin + pr.plane_margin_per_m2 * pts[:, 2] ** 2
-            pts = pts[pts @ plane[:3] + plane[3] > margin]
+        # The support plane's own points (within its noise, which grows with depth squared) would
+        # be matched to the faces standing on it and pull the fit along them: left out.
+        pts = roi_points(frame.depth, frame.intrinsics, T[:3, 3], self.radius + 0.02, pr.roi_stride, plane,
+                         pr.plane_margin, pr.plane_margin_per_m2)
         self.segment = pts
         if pts.shape[0] < 30:
             return T, widest

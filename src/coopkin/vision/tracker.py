@@ -172,7 +172,9 @@ class ParticleTracker:
         T[:3, :3] = mean_rotation(self.R, w)
         T[:3, 3] = w @ self.p
         best_match = float(w @ match)
-        idx = self.rng.choice(n, size=n, p=w)
+        # Multinomial resampling: the draws rng.choice(n, n, p=w) makes, without its checks of w.
+        cdf = np.cumsum(w)
+        idx = np.searchsorted(cdf / cdf[-1], self.rng.random(n), side="right")
         self.R, self.p = self.R[idx], self.p[idx]
         if dt > 0:
             a = pr.velocity_gain
