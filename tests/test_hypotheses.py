@@ -109,3 +109,19 @@ def test_an_occluded_box_smaller_in_view_than_its_lookalikes_is_found():
     j = judge(scene, res.status, res.T_camera_object, model.symmetries)
     assert j["right"], (res.status, j)
     assert j["position_error_mm"] <= RIGHT_MM and j["rotation_error_deg"] <= RIGHT_DEG
+
+
+def test_the_tops_of_boxes_as_tall_as_the_object_are_not_the_support_plane():
+    # Seed 267: the object and three look-alikes, all 0.11 m tall, on a table seen from 1.06 m; their
+    # tops made a plane with more than a quarter of the table's inliers, and being the highest it was
+    # taken for the support (main at 261582d: "object not found").
+    rng = np.random.default_rng(4)
+    table = np.column_stack([rng.uniform(-0.8, 0.8, (40000, 2)), rng.normal(0.0, 0.003, 40000)])
+    tops = np.column_stack([rng.uniform(-0.6, 0.6, (12000, 2)), np.full(12000, 0.11)])
+    pts = np.vstack([table, tops]) + [0.0, 0.0, -1.5]  # the camera at the origin looks down
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    up = np.array([0.0, 0.0, 1.0])
+    highest, _ = support_plane(pcd, 0.012, up)
+    assert abs(highest[3] - 1.39) < 1e-3  # without min_rise: the tops
+    plane, inl = support_plane(pcd, 0.012, up, min_rise=0.2)
+    assert abs(plane[3] - 1.5) < 1e-3 and np.count_nonzero(inl < 40000) > 0.99 * 40000

@@ -25,13 +25,15 @@ def distinct_turns(symmetries: np.ndarray) -> np.ndarray:
 
 def support_plane(pcd: o3d.geometry.PointCloud, distance: float, up: np.ndarray | None = None,
                   max_tilt_deg: float = 20.0, tries: int = 3, sample: int = 5000, iterations: int = 300,
-                  below: float = 0.25) -> tuple[np.ndarray | None, np.ndarray]:
+                  below: float = 0.25, min_rise: float = 0.0) -> tuple[np.ndarray | None, np.ndarray]:
     """The support plane (n, d), n.p + d = 0 with n towards the camera, and its inlier indices:
     the largest plane, or with ``up`` known the highest of the (up to ``tries``) largest planes
     within ``max_tilt_deg`` of horizontal that has at least ``below`` times the largest one's
     inliers (a table seen from far and low down shows about as much floor beside it; the objects
-    stand on the table). RANSAC (``iterations`` seeded draws, the same answer every time) runs on
-    ``sample`` points, the least-squares refit on all of them."""
+    stand on the table) and lies at least ``min_rise`` [m] above the largest (nearer: the tops of
+    boxes as tall as the object standing on it, which look like a plane together). RANSAC
+    (``iterations`` seeded draws, the same answer every time) runs on ``sample`` points, the
+    least-squares refit on all of them."""
     points = np.asarray(pcd.points)
     rest = np.arange(len(points))
     rng = np.random.default_rng(0)
@@ -49,6 +51,9 @@ def support_plane(pcd: o3d.geometry.PointCloud, distance: float, up: np.ndarray 
             break
         if found and inl.size < below * found[0][1].size:
             break
+        if found and found[0][0][:3] @ points[rest[inl]].mean(axis=0) + found[0][0][3] < min_rise:
+            rest = np.delete(rest, inl)
+            continue
         found.append((model, rest[inl]))
         rest = np.delete(rest, inl)
     if not found:

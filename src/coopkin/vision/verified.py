@@ -58,7 +58,7 @@ class VerifiedLocalizer:
         if pts.shape[0] < p.cluster_min_points:
             return Verified("empty frame", None, 0.0, 0.0, 0.0, time.perf_counter() - t0, 0, None)
         pcd = to_o3d(pts).voxel_down_sample(p.voxel)
-        plane, on_plane = support_plane(pcd, p.plane_distance, up)
+        plane, on_plane = support_plane(pcd, p.plane_distance, up, min_rise=self.diag)
         cand = self._clusters(pcd, plane, on_plane) if plane is not None else []
         clouds = [np.asarray(c.points) for c in cand]
         masks = [segment_mask(P, K, p.voxel * p.stride) for P in clouds]

@@ -1,0 +1,41 @@
+"""Two poses of one object told apart by their depth residuals (coopkin.vision.discriminate)."""
+
+import numpy as np
+
+from coopkin.spatial import make_transform, rot_x, rot_z
+from coopkin.vision.camera import Intrinsics
+from coopkin.vision.discriminate import pose_z
+from coopkin.vision.kinect import KinectNoise
+from coopkin.vision.model import l_block_model
+from coopkin.vision.verify import ModelRenderer, VerifyParams
+
+K = Intrinsics.from_fov(320, 240)
+
+
+def _scene(T: np.ndarray, renderer: ModelRenderer, seed: int) -> np.ndarray:
+    """Depth of the model at T in front of a wall 0.5 m behind it, with the noise model's axial
+    noise and quantization."""
+    rows, cols = slice(0, K.height), slice(0, K.width)
+    r = renderer.render(T, K, rows, cols)
+    depth = np.where(np.isfinite(r), r, T[2, 3] + 0.5)
+    n = renderer.params.noise
+    rng = np.random.default_rng(seed)
+    depth = depth + rng.normal(size=depth.shape) * n.axial_sigma(depth, np.zeros_like(depth))
+    return 1.0 / (np.rint(1.0 / (depth * n.inv_depth_step)) * n.inv_depth_step)
+
+
+def test_the_l_blocks_half_turn_loses_far_away_where_agreement_counts_could_not_tell():
+    renderer = ModelRenderer(l_block_model(), VerifyParams(noise=KinectNoise()))
+    # 2.3 m away, seen from 30 deg above, the notch towards the camera's side.
+    T = make_transform(rot_x(np.radians(-120)) @ rot_z(np.radians(60)), [0.0, 0.0, 2.3])
+    flip_axis = np.array([-1.0, 0.0, 1.0]) / np.sqrt(2.0)
+    R_flip = 2 * np.outer(flip_axis, flip_axis) - np.eye(3)  # swaps the legs (0.10 / 0.08 m thick)
+    p = np.array([0.10, 0.0, -0.10])
+    T_flip = T @ make_transform(R_flip, p - R_flip @ p)
+    for seed in range(3):
+        depth = _scene(T, renderer, seed)
+        z = pose_z(renderer, depth, K, T, T_flip)
+        assert z > 4.0, (seed, z)
+        assert pose_z(renderer, depth, K, T_flip, T) == -z
+    same = pose_z(renderer, _scene(T, renderer, 0), K, T, T.copy())
+    assert same == 0.0  # nothing differs: no evidence either way
