@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .camera import Intrinsics
+from .discriminate import pose_z
 from .model import ObjectModel, rotation_error_deg
 from .verified_params import VerifiedParams
 from .verify import ModelRenderer, Verdict, lookalikes, segment_explained, verify
@@ -39,7 +40,8 @@ class Hypothesis(NamedTuple):
 class Rival(NamedTuple):
     """A distinct rival of the best hypothesis: its score, whether it is another pose of the same
     object (:meth:`Decider.apart`), the paired and rate evidence against it
-    (:func:`paired_z`, :func:`rate_z`), for a rival elsewhere how much more decisively a look-alike
+    (:func:`paired_z`, :func:`rate_z`; for another pose of the same object ``z`` is
+    :func:`coopkin.vision.discriminate.pose_z`), for a rival elsewhere how much more decisively a look-alike
     explains its place than the best's (:meth:`Decider.lookalike_z`), and itself."""
 
     score: float
@@ -271,10 +273,17 @@ class Decider:
 
     def _rival(self, best: Hypothesis, dense: Verdict, h: Hypothesis, same: bool, depth: np.ndarray,
                K: Intrinsics, plane: np.ndarray | None) -> Rival:
-        """A rival's evidence against the best: both verified densely (``dense``: the best's), and
-        for a rival elsewhere the look-alikes' evidence at both places."""
+        """A rival's evidence against the best: both verified densely (``dense``: the best's); for
+        another pose of the same object the depth residuals where the two differ
+        (:func:`coopkin.vision.discriminate.pose_z`: the L block's half turn differs by 20 mm, inside
+        the agreement tolerance far away), for a rival elsewhere the paired evidence and the
+        look-alikes' evidence at both places."""
         v = verify(self.renderer, depth, K, h.T_camera_object, plane, self.params.paired_rays, h.segment)
         other = 0.0
-        if not same:
+        if same:
+            z = pose_z(self.renderer, depth, K, best.T_camera_object, h.T_camera_object, plane,
+                       best.segment | h.segment, self.params.paired_rays)
+        else:
+            z = paired_z(dense, v)
             other = self.lookalike_z(h, depth, K, plane) - self.lookalike_z(best, depth, K, plane)
-        return Rival(h.verdict.score, same, paired_z(dense, v), rate_z(dense, v), other, h)
+        return Rival(h.verdict.score, same, z, rate_z(dense, v), other, h)

@@ -92,7 +92,8 @@ class VerifiedLocalizer:
             gap = np.linalg.norm(np.asarray(a.points).mean(0) - np.asarray(b.points).mean(0))
             if len(pairs) < p.max_unions and gap < self.diag and (size := self._fits(a + b, plane)):
                 pairs.append((abs(size - self.diag), a + b))
-        out = sorted(fit + pairs, key=lambda x: x[0])
+        # Nearest the object's size first; specks (a few noisy points spread wide) after the rest.
+        out = sorted(fit + pairs, key=lambda x: (len(x[1].points) < 4 * p.cluster_min_points, x[0]))
         return [c for _, c in out[: p.max_segments]]
 
     def _fits(self, c: o3d.geometry.PointCloud, plane: np.ndarray | None) -> float | None:
