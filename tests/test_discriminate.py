@@ -7,6 +7,8 @@ from coopkin.vision.camera import Intrinsics
 from coopkin.vision.discriminate import pose_z
 from coopkin.vision.kinect import KinectNoise
 from coopkin.vision.model import l_block_model
+from coopkin.vision.scenes import judge, render, sample_scene
+from coopkin.vision.verified import VerifiedLocalizer
 from coopkin.vision.verify import ModelRenderer, VerifyParams
 
 K = Intrinsics.from_fov(320, 240)
@@ -39,3 +41,15 @@ def test_the_l_blocks_half_turn_loses_far_away_where_agreement_counts_could_not_
         assert pose_z(renderer, depth, K, T_flip, T) == -z
     same = pose_z(renderer, _scene(T, renderer, 0), K, T, T.copy())
     assert same == 0.0  # nothing differs: no evidence either way
+
+
+def test_the_l_blocks_half_turn_no_longer_makes_a_far_scene_ambiguous():
+    # Seed 282: the L block 2.1 m away at 22 deg elevation; its half turn (17 mm, 180 deg off) scored
+    # 0.944 against 0.977, and the agreement counts' paired z was 5.4 < decisive_z (261582d:
+    # "ambiguous"); the residuals' pose_z is 18.
+    scene = sample_scene(282)
+    model = scene.model()
+    res = VerifiedLocalizer(model).localize(render(scene))
+    assert judge(scene, res.status, res.T_camera_object, model.symmetries)["right"], res.status
+    same = [r for r in res.rivals if r.same]
+    assert same and same[0].z > 10.0

@@ -125,3 +125,14 @@ def test_the_tops_of_boxes_as_tall_as_the_object_are_not_the_support_plane():
     assert abs(highest[3] - 1.39) < 1e-3  # without min_rise: the tops
     plane, inl = support_plane(pcd, 0.012, up, min_rise=0.2)
     assert abs(plane[3] - 1.5) < 1e-3 and np.count_nonzero(inl < 40000) > 0.99 * 40000
+
+
+def test_the_pieces_of_a_block_cut_by_a_pad_are_not_ranked_behind_specks():
+    # Seed 82: a T block 2.4 m away, a third hidden by a pad, seen as two pieces of about 100 points;
+    # by |seen size - model diagonal| alone they ranked 16th and 17th of 23 segments, behind specks
+    # of 15-50 noisy points, and the max_segments cut dropped them (261582d: "object not found").
+    scene = sample_scene(82)
+    model = scene.model()
+    res = VerifiedLocalizer(model).localize(render(scene))
+    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    assert j["right"], (res.status, j)
