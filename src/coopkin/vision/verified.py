@@ -86,17 +86,12 @@ class VerifiedLocalizer:
         # Objects 2 cm apart may join: a segment too big for the object is split more finely.
         for c in big:
             fit += self._segments(c, plane, p.split_eps)[0]
-        # An occluder in front may cut the object in two: neighbouring segments that fit together,
-        # the nearest (centre to centre) first.
-        centres = [np.asarray(c.points).mean(axis=0) for _, c in fit]
-        near = sorted((float(np.linalg.norm(centres[i] - centres[j])), i, j)
-                      for i, j in itertools.combinations(range(len(fit)), 2))
+        # An occluder in front may cut the object in two: neighbouring segments that fit together.
         pairs = []
-        for gap, i, j in near:
-            if len(pairs) == p.max_unions or gap >= self.diag:
-                break
-            if size := self._fits(fit[i][1] + fit[j][1], plane):
-                pairs.append((abs(size - self.diag), fit[i][1] + fit[j][1]))
+        for (_, a), (_, b) in itertools.combinations(fit, 2):
+            gap = np.linalg.norm(np.asarray(a.points).mean(0) - np.asarray(b.points).mean(0))
+            if len(pairs) < p.max_unions and gap < self.diag and (size := self._fits(a + b, plane)):
+                pairs.append((abs(size - self.diag), a + b))
         # Nearest the object's size first; specks (a few noisy points spread wide) after the rest.
         out = sorted(fit + pairs, key=lambda x: (len(x[1].points) < 4 * p.cluster_min_points, x[0]))
         return [c for _, c in out[: p.max_segments]]
