@@ -6,8 +6,10 @@ rates, times on one core, and the threshold calibration on held-out seeds.
     python benchmarks/bench_localization.py --trials 60 --legacy         # today's FPFH localizer
     python benchmarks/bench_localization.py --trials 300 --no-pose       # without T_world_camera
     python benchmarks/bench_localization.py --rescore c1.json c2.json --calibrate --out cal.json
+    # (the joint grid; min_shown is swept alone with the --thresholds or default others)
     python benchmarks/bench_localization.py --rescore r1.json r2.json --thresholds cal.json --table
     python benchmarks/bench_localization.py --timing --trials 25 --seed0 100 --cpu 1  # localize alone
+    python benchmarks/bench_localization.py --seeds 35,68,136,254 --out some.json  # these seeds only
 
 Thresholds are chosen on calibration seeds only (10000 and up); reported trials use seeds from 0."""
 
@@ -37,6 +39,8 @@ Z_GRID = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 1e9)
 FAR_GRID = (1.0, 1.5, 2.0, 1e9)
 #: Candidate look-alike evidence that makes a close rival elsewhere another object (1e9: never).
 OTHER_GRID = (0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 1e9)
+#: Candidate fractions of the best's pixels a rival elsewhere must show to count (0: all count).
+SHOWN_GRID = (0.0, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6)
 
 
 def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
@@ -59,7 +63,7 @@ def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
                score=res.score, coverage=res.coverage, rival=res.rival_score, rival_z=res.rival_z,
                rival_same=res.rival_same, rival_rate_z=res.rival_rate_z, best_close=bool(close),
                explained=res.best.explained if res.best else 0.0, depth_m=res.depth_m,
-               rival_other_z=res.rival_other_z, rivals=[list(r[:5]) for r in res.rivals],
+               rival_other_z=res.rival_other_z, rivals=[list(r[:6]) for r in res.rivals],
                hypotheses=hypotheses(scene, loc, res))
     return rec
 
@@ -107,8 +111,10 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
     close_ok = np.array([r["best_close"] for r in recs])
     allowed = int(np.floor(budget * len(recs) + 1e-9))
     # One slot per kind of rival (the same object's other pose, an object elsewhere); none: score 0.
-    slot = {same: np.array([next((x for x in r["rivals"] if x[1] == same), [0.0, same, 0.0, 0.0, 0.0])
-                            for r in recs], dtype=float) for same in (True, False)}
+    # Records from before the shown pixels were kept count every rival as fully shown.
+    slot = {same: np.array([(list(next((x for x in r["rivals"] if x[1] == same), [0.0, same, 0.0, 0.0, 0.0]))
+                             + [1.0])[:6] for r in recs], dtype=float) for same in (True, False)}
+    min_shown = VerifiedParams().min_shown  # the labels' rule, not calibrated
     z = np.array(Z_GRID)
     bound = {True: z[:, None, None], False: z[None, :, None]}  # (decisive_z, elsewhere, trial)
     best = None
@@ -121,7 +127,7 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
         for same, x in slot.items():  # decide_rivals: ambiguous when any rival is
             close = (x[:, 0] >= col["score"] - far * margin) | (x[:, 0] >= floor)
             if not same:
-                close &= x[:, 4] < other_z
+                close &= (x[:, 4] < other_z) & (x[:, 5] >= min_shown)
             amb |= close & (x[:, 3 - same] < far * bound[same])
         amb &= found
         ok = found & ~amb
@@ -138,6 +144,31 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
                           "decisive_z_elsewhere": float(z[j]), "far_m": far_m, "other_object_z": other_z,
                           "right": r / len(recs),
                           "false_ok": f / len(recs)})
+    return best[1]
+
+
+def redecide(r: dict, p: VerifiedParams) -> dict:
+    """A recorded trial's status decided again with the thresholds ``p``, and whether it is right
+    or a false ok."""
+    status = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p, r["depth_m"])[0]
+    ok, amb = status == "ok", r["expected"] == "ambiguous"
+    return {"status": status, "right": (status == "ambiguous") if amb else (ok and r["best_close"]),
+            "false_ok": ok and not (r["best_close"] and not amb)}
+
+
+def calibrate_shown(recs: list[dict], p: VerifiedParams, budget: float = 0.005) -> dict:
+    """``min_shown`` alone, the other thresholds as ``p``: the most right answers on the calibration
+    trials among the settings whose false ok stay within ``budget`` (when none do, the fewest
+    false ok), ties towards the smaller fraction (fewer rivals dismissed)."""
+    allowed = int(np.floor(budget * len(recs) + 1e-9))
+    best = None
+    for m in SHOWN_GRID:
+        q = replace(p, min_shown=m)
+        again = [redecide(r, q) for r in recs]
+        right, false_ok = sum(x["right"] for x in again), sum(x["false_ok"] for x in again)
+        key = (-max(false_ok - allowed, 0), right, -false_ok)
+        if best is None or key > best[0]:
+            best = (key, {"min_shown": m, "right": right / len(recs), "false_ok": false_ok / len(recs)})
     return best[1]
 
 
@@ -211,20 +242,16 @@ def rescore(a: argparse.Namespace) -> None:
     recs = [by_seed[s] for s in sorted(by_seed)]
     cal = json.loads(a.thresholds.read_text())["calibration"] if a.thresholds else {}
     keys = ("ok_score", "ambiguity_margin", "min_coverage", "rival_floor", "decisive_z",
-            "decisive_z_elsewhere", "far_m", "other_object_z")
+            "decisive_z_elsewhere", "far_m", "other_object_z", "min_shown")
     p = replace(VerifiedParams(), **{k: cal[k] for k in keys if k in cal})
     for r in recs:
-        r["status"] = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p,
-                                    r["depth_m"])[0]
-        ok = r["status"] == "ok"
-        amb = r["expected"] == "ambiguous"
-        r["right"] = (r["status"] == "ambiguous") if amb else (ok and r["best_close"])
-        r["false_ok"] = ok and not (r["best_close"] and not amb)
+        r.update(redecide(r, p))
     out = {"files": [str(f) for f in a.rescore], "thresholds": cal, **summary(recs), "records": recs}
     if a.calibrate:
         if any(r["seed"] < CALIBRATION_SEED0 for r in recs):
             sys.exit("bench_localization: --calibrate with --rescore takes calibration seeds only")
         out["calibration"] = calibrate(recs)
+        out["calibration_min_shown"] = calibrate_shown(recs, p)
     a.out.write_text(json.dumps(out, indent=1))
     if a.figure:
         figure(recs, a.figure, p)
@@ -233,12 +260,12 @@ def rescore(a: argparse.Namespace) -> None:
         print(variation_table(recs))
 
 
-def timing(a: argparse.Namespace, seed0: int) -> None:
-    """Wall and process CPU time of ``localize`` alone on ``--trials`` frames rendered beforehand
+def timing(a: argparse.Namespace, seeds: list[int]) -> None:
+    """Wall and process CPU time of ``localize`` alone on the ``seeds``' frames rendered beforehand
     (pinned to one core, so the process' CPU time is that core's work for it)."""
     data = []
-    for i in range(a.trials):
-        scene = sample_scene(seed0 + i)
+    for seed in seeds:
+        scene = sample_scene(seed)
         data.append((VerifiedLocalizer(scene.model()), render(scene)))
     data[0][0].localize(data[0][1], use_pose=not a.no_pose)  # compiled kernels, caches
     load0 = os.getloadavg()
@@ -248,17 +275,30 @@ def timing(a: argparse.Namespace, seed0: int) -> None:
         loc.localize(frame, use_pose=not a.no_pose)
         wall.append(time.perf_counter() - w)
         cpu.append(time.process_time() - c)
-    out = {"seed0": seed0, "frames": a.trials, "load_average": [load0, os.getloadavg()],
+    out = {"seed0": seeds[0], "frames": len(seeds), "load_average": [load0, os.getloadavg()],
            "wall_s_median": float(np.median(wall)), "wall_s_p95": float(np.percentile(wall, 95)),
            "cpu_s_median": float(np.median(cpu)), "cpu_s_p95": float(np.percentile(cpu, 95))}
     a.out.write_text(json.dumps(out, indent=1))
     print(json.dumps(out, indent=1))
 
 
+def _seed_list(text: str) -> list[int]:
+    """Scene seeds from "35,68,136" (argparse type)."""
+    try:
+        seeds = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seeds takes comma-separated integers, got {text!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"--seeds takes at least one seed, none negative, got {text!r}")
+    return seeds
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--trials", type=int, default=300)
     ap.add_argument("--seed0", type=int, default=None)
+    ap.add_argument("--seeds", type=_seed_list, default=None,
+                    help="comma-separated scene seeds to run instead of --trials from --seed0")
     ap.add_argument("--calibrate", action="store_true")
     ap.add_argument("--legacy", action="store_true")
     ap.add_argument("--no-pose", action="store_true")
@@ -284,21 +324,27 @@ def main() -> None:
         for tid in [int(t.name) for t in tasks.iterdir()] if tasks.is_dir() else [0]:
             os.sched_setaffinity(tid, cpu)
     seed0 = a.seed0 if a.seed0 is not None else (CALIBRATION_SEED0 if a.calibrate else 0)
+    if a.seeds is not None and a.seed0 is not None:
+        ap.error("--seeds and --seed0 exclude each other")
+    seeds = a.seeds if a.seeds is not None else [seed0 + i for i in range(a.trials)]
+    if a.calibrate and any(s < CALIBRATION_SEED0 for s in seeds):
+        ap.error(f"--calibrate takes calibration seeds only ({CALIBRATION_SEED0} and up)")
     if a.timing:
         if a.legacy or a.calibrate:
             ap.error("--timing times the verified localizer only (no --legacy, no --calibrate)")
-        timing(a, seed0)
+        timing(a, seeds)
         return
     recs = []
     t0 = time.perf_counter()
-    for i in range(a.trials):
-        recs.append(trial(seed0 + i, a.legacy, not a.no_pose))
-        out = {"seed0": seed0, "legacy": a.legacy, "camera_pose": not a.no_pose, **summary(recs),
-               "records": recs}
+    for i, seed in enumerate(seeds):
+        recs.append(trial(seed, a.legacy, not a.no_pose))
+        out = {"seed0": seeds[0], "seeds": seeds, "legacy": a.legacy, "camera_pose": not a.no_pose,
+               **summary(recs), "records": recs}
         if (i + 1) % 5 == 0:  # the trials so far, should the run be stopped (--rescore takes them)
             a.out.write_text(json.dumps(out, indent=1))
         if (i + 1) % 20 == 0:
-            print(f"{i + 1}/{a.trials} trials, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+            print(f"{i + 1}/{len(seeds)} trials, {time.perf_counter() - t0:.0f} s", file=sys.stderr,
+                  flush=True)
     if a.calibrate and not a.legacy:
         out["calibration"] = calibrate(recs)
     a.out.write_text(json.dumps(out, indent=1))
