@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .camera import Intrinsics
+from .discriminate import pose_z
 from .model import ObjectModel, rotation_error_deg
 from .verified_params import VerifiedParams
 from .verify import ModelRenderer, Verdict, lookalikes, segment_explained, verify
@@ -39,8 +40,9 @@ class Hypothesis(NamedTuple):
 class Rival(NamedTuple):
     """A distinct rival of the best hypothesis: its score, whether it is another pose of the same
     object (:meth:`Decider.apart`), the paired and rate evidence against it
-    (:func:`paired_z`, :func:`rate_z`), for a rival elsewhere how much more decisively a look-alike
-    explains its place than the best's (:meth:`Decider.lookalike_z`), the pixels it shows
+    (:func:`paired_z`, :func:`rate_z`; for another pose of the same object ``z`` is
+    :func:`coopkin.vision.discriminate.pose_z`), for a rival elsewhere how much more decisively a
+    look-alike explains its place than the best's (:meth:`Decider.lookalike_z`), the pixels it shows
     (:attr:`Verdict.shown`) per pixel the best's pose covers, and itself."""
 
     score: float
@@ -276,11 +278,18 @@ class Decider:
 
     def _rival(self, best: Hypothesis, dense: Verdict, h: Hypothesis, same: bool, depth: np.ndarray,
                K: Intrinsics, plane: np.ndarray | None) -> Rival:
-        """A rival's evidence against the best: both verified densely (``dense``: the best's), for a
-        rival elsewhere the look-alikes' evidence at both places, and the pixels it shows."""
+        """A rival's evidence against the best: both verified densely (``dense``: the best's); for
+        another pose of the same object the depth residuals where the two differ
+        (:func:`coopkin.vision.discriminate.pose_z`: the L block's half turn differs by 20 mm, inside
+        the agreement tolerance far away), for a rival elsewhere the paired evidence and the
+        look-alikes' evidence at both places, and the pixels it shows."""
         v = verify(self.renderer, depth, K, h.T_camera_object, plane, self.params.paired_rays, h.segment)
         other = 0.0
-        if not same:
+        if same:
+            z = pose_z(self.renderer, depth, K, best.T_camera_object, h.T_camera_object, plane,
+                       best.segment | h.segment, self.params.paired_rays)
+        else:
+            z = paired_z(dense, v)
             other = self.lookalike_z(h, depth, K, plane) - self.lookalike_z(best, depth, K, plane)
         shown = v.shown / max(dense.rendered * dense.stride**2, 1)
-        return Rival(h.verdict.score, same, paired_z(dense, v), rate_z(dense, v), other, shown, h)
+        return Rival(h.verdict.score, same, z, rate_z(dense, v), other, shown, h)
