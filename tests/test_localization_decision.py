@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from coopkin.vision.decide import decide
+from coopkin.vision.decide import Decider, decide
 from coopkin.vision.scenes import judge, render, sample_scene
 from coopkin.vision.verified import VerifiedLocalizer
 from coopkin.vision.verified_params import VerifiedParams
@@ -107,3 +107,27 @@ def test_a_lookalike_that_shows_a_fifth_of_the_objects_pixels_leaves_the_answer_
     assert elsewhere[0].score >= res.score - VerifiedParams().ambiguity_margin
     off = VerifiedLocalizer(model, replace(VerifiedParams(), min_shown=0.0)).localize(frame)
     assert off.status == "ambiguous"
+
+
+def test_lookalikes_are_verified_at_the_stride_of_the_hypothesis_they_challenge(monkeypatch):
+    # Seed 60, a 0.082 m cube 1.34 m away: its right hypothesis is verified at stride 1; a look-alike
+    # 20 mm longer adapted its own stride to 2 and paired_z compared counts on 4x fewer pixels
+    # (against 47 vs 219: z 10.4, "decisive"), so the right pose was dropped as a look-alike.
+    scene = sample_scene(60)
+    model = scene.model()
+    loc = VerifiedLocalizer(model)
+    seen = []
+    original = Decider._lookalike
+
+    def spy(self, h, depth, K, plane):
+        if judge(scene, "ok", h.T_camera_object, model.symmetries)["position_error_mm"] < 10:
+            seen.append((h.verdict.stride, [w.stride for w in self._lookalike_verdicts(h, depth, K, plane)],
+                         original(self, h, depth, K, plane)))
+        return original(self, h, depth, K, plane)
+
+    monkeypatch.setattr(Decider, "_lookalike", spy)
+    loc.localize(render(scene))
+    assert seen, "the right pose was among the hypotheses at 261582d"
+    for stride, strides, is_lookalike in seen:
+        assert set(strides) == {stride}
+        assert not is_lookalike

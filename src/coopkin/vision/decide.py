@@ -164,8 +164,11 @@ class Decider:
                    for w in self._lookalike_verdicts(h, depth, K, plane))
 
     def _lookalike_verdicts(self, h: Hypothesis, depth: np.ndarray, K: Intrinsics, plane: np.ndarray | None):
-        """The look-alikes' verdicts at ``h``'s pose, one at a time."""
-        return (verify(r, depth, K, h.T_camera_object, plane, segment=h.segment) for r in self.lookalikes)
+        """The look-alikes' verdicts at ``h``'s pose, one at a time, at the pixel stride of ``h``'s
+        own verdict (a bigger look-alike would otherwise be verified on a coarser grid, and
+        :func:`paired_z` compares counts)."""
+        return (verify(r, depth, K, h.T_camera_object, plane, segment=h.segment, stride=h.verdict.stride)
+                for r in self.lookalikes)
 
     def lookalike_z(self, h: Hypothesis, depth: np.ndarray, K: Intrinsics, plane: np.ndarray | None) -> float:
         """How decisively (:func:`paired_z`, the largest over the look-alikes) a look-alike 20 mm off

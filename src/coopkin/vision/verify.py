@@ -101,9 +101,10 @@ class ModelRenderer:
         self.centre = c
         self.radius = float(np.linalg.norm(model.vertices - c, axis=1).max())
 
-    def roi(self, T_camera_object: np.ndarray, K: Intrinsics,
-            rays: int | None = None) -> tuple[slice, slice, int] | None:
-        """Rows, columns and stride of the image region the object can cover (None if off-image)."""
+    def roi(self, T_camera_object: np.ndarray, K: Intrinsics, rays: int | None = None,
+            stride: int | None = None) -> tuple[slice, slice, int] | None:
+        """Rows, columns and stride of the image region the object can cover (None if off-image);
+        the stride adapts to ``rays`` pixels unless given."""
         c = T_camera_object[:3, :3] @ self.centre + T_camera_object[:3, 3]
         if c[2] <= self.radius + 1e-3:
             return None
@@ -114,7 +115,8 @@ class ModelRenderer:
         c0, c1 = max(int(u - hu), 0), min(int(u + hu) + 1, K.width)
         if r1 <= r0 or c1 <= c0:
             return None
-        stride = max(1, int(np.ceil(np.sqrt((r1 - r0) * (c1 - c0) / (rays or self.params.rays)))))
+        if stride is None:
+            stride = max(1, int(np.ceil(np.sqrt((r1 - r0) * (c1 - c0) / (rays or self.params.rays)))))
         return slice(r0, r1, stride), slice(c0, c1, stride), stride
 
     def render(self, T_camera_object: np.ndarray, K: Intrinsics, rows: slice, cols: slice) -> np.ndarray:
@@ -160,14 +162,15 @@ def lookalikes(model: ObjectModel, step: float = 0.02,
 
 def verify(renderer: ModelRenderer, depth: np.ndarray, K: Intrinsics, T_camera_object: np.ndarray,
            plane: np.ndarray | None = None, rays: int | None = None,
-           segment: np.ndarray | None = None) -> Verdict:
+           segment: np.ndarray | None = None, stride: int | None = None) -> Verdict:
     """Evidence for ``T_camera_object`` in the depth image; ``plane`` (n, d) with n.p + d = 0 in the
     camera frame (n towards the camera) marks the support plane, whose points explain themselves;
     ``rays`` overrides the number of pixels compared; ``segment`` (H, W bool), the pixels of the
     segment the hypothesis came from, limits the unexplained points to that segment (a separate
-    object beside it is not this object's business)."""
+    object beside it is not this object's business); ``stride`` fixes the pixel stride (two
+    verdicts compared by their counts must share it)."""
     p = renderer.params
-    roi = renderer.roi(T_camera_object, K, rays)
+    roi = renderer.roi(T_camera_object, K, rays, stride)
     if roi is None:
         return Verdict(0.0, 0.0, 0, 0, 0, 0, 0)
     rows, cols, stride = roi
