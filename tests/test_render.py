@@ -120,6 +120,21 @@ def test_self_filter_blanks_the_arms_and_keeps_the_box(scene):
     assert np.isnan(moved[arms]).mean() < 0.9
 
 
+def test_a_renderer_collected_leaves_the_images_of_the_one_current_intact(scene):
+    mj, d, T = scene
+    first = DepthRenderer(mj, K).depth(d, T)
+    for _ in range(3):  # the renderer before is collected while this one's context is current
+        r = DepthRenderer(mj, K)
+        np.testing.assert_array_equal(r.depth(d, T), first)
+
+
+def test_in_place_self_filtering_refuses_an_image_it_cannot_write(scene):
+    mj, _, T = scene
+    sf = SelfFilter(mj, ["arm1", "arm2"], T, K)
+    with pytest.raises(ConfigError, match="float32"):
+        sf.apply(np.ones((K.height, K.width)), np.zeros((2, 6)), in_place=True)
+
+
 def test_a_far_plane_before_the_near_plane_is_refused(scene):
     with pytest.raises(ConfigError, match="far plane"):
         DepthRenderer(scene[0], K, far=0.01)
@@ -183,12 +198,14 @@ def test_a_frame_filtered_in_a_window_is_completed_to_the_whole_filter_once(scen
     sf = SelfFilter(mj, ["arm1", "arm2"], T, K)
     whole = sf.apply(depth, q)
     arms = _ArmFilter(sf, lambda: q, complete=True)
-    part = arms(depth, Window(101, 203, 157, 211))
+    frame = depth.copy()
+    part = arms(frame, Window(101, 203, 157, 211))
+    assert part is frame  # a captured frame is filtered in place
     assert np.isnan(part).sum() < np.isnan(whole).sum()  # arms outside the window are still there
     assert arms.complete(depth) is depth  # not the filtered frame: left as it is
     done = arms.complete(part)
     np.testing.assert_array_equal(done, whole)
     assert arms.complete(part) is done  # completed once, for every reader of that frame
-    full = arms(depth, None)
+    full = arms(depth.copy(), None)
     np.testing.assert_array_equal(full, whole)
     assert arms.complete(full) is full

@@ -335,8 +335,9 @@ class _ArmFilter:
         self._last: list | None = None  # [the output, its joints, its completion or None]
 
     def __call__(self, depth: np.ndarray, window: Window | None) -> np.ndarray:
+        """``depth`` (a frame just captured, its own) self-filtered in place."""
         q = np.array(self.q(), dtype=float)
-        out = self.arms.apply(depth, q, window)
+        out = self.arms.apply(depth, q, window, in_place=True)
         self._last = [out, q, None] if self.completes and window is not None else None
         return out
 

@@ -86,6 +86,13 @@ def _gl_context(width: int, height: int):
     return ctx
 
 
+def _gl_api():
+    """PyOpenGL's GL module (imported after :mod:`mujoco.egl` has chosen the EGL platform)."""
+    from OpenGL import GL
+
+    return GL
+
+
 class DepthRenderer:
     """Depth images (and the geom of each pixel) of ``mj_model`` through a pinhole camera ``K``,
     from any pose. One pixel is one sample at its centre (no multisampling); beyond ``far`` [m]
@@ -108,25 +115,30 @@ class DepthRenderer:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
         self._con.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # reversed z: 1 at near, 0 at far
         self._scene = mujoco.MjvScene(mj_model, maxgeom=max(100, 2 * mj_model.ngeom))
+        for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+                     mujoco.mjtRndFlag.mjRND_SKYBOX, mujoco.mjtRndFlag.mjRND_FOG):
+            self._scene.flags[flag] = 0
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        self._api = _gl_api()
         self._opt = mujoco.MjvOption()
+        self._opt.sitegroup[:] = 0  # sites are markers, not surfaces: rays pass through them
         self._cam = mujoco.MjvCamera()
         self._rect = mujoco.MjrRect(0, 0, K.width, K.height)
         self._buffer = np.empty(K.height * K.width, np.float32)
         self._rgb = np.empty((K.height, K.width, 3), np.uint8)
 
     def _draw(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray, geomgroup: np.ndarray | None,
-              K: Intrinsics) -> np.ndarray:
-        """Draw the scene through ``K`` (the renderer's or a window's); its depth buffer's array."""
+              K: Intrinsics, colour: bool) -> np.ndarray:
+        """Draw the scene through ``K`` (the renderer's or a window's), each geom in its
+        segmentation colour, or (``colour`` False) into the depth buffer alone (on llvmpipe, one
+        core, the document's cell at 640 x 480: 3.2 ms CPU instead of 4.2 with colour); the depth
+        buffer's array."""
         self._gl.make_current()
         self._opt.geomgroup[:] = 1 if geomgroup is None else np.asarray(geomgroup, dtype=np.uint8)
-        self._opt.sitegroup[:] = 0  # sites are markers, not surfaces: rays pass through them
         scn, n = self._scene, self.near
         mujoco.mjv_updateScene(self.model, mj_data, self._opt, None, self._cam,
                                mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC, scn)
-        for flag in (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
-                     mujoco.mjtRndFlag.mjRND_SKYBOX, mujoco.mjtRndFlag.mjRND_FOG):
-            scn.flags[flag] = 0
-        scn.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = scn.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
         T = np.asarray(T_world_camera, dtype=float)
         for cam in scn.camera:  # both eyes: the optical frame (z forward, y down) as OpenGL's camera
             cam.pos[:], cam.forward[:], cam.up[:] = T[:3, 3], T[:3, 2], -T[:3, 1]
@@ -138,6 +150,7 @@ class DepthRenderer:
             cam.frustum_top = n * (K.cy + 0.5) / K.fy
             cam.frustum_bottom = n * (K.cy + 0.5 - K.height) / K.fy
         self._rect.width, self._rect.height = K.width, K.height
+        self._api.glColorMask(colour, colour, colour, colour)  # this context's own state
         mujoco.mjr_render(self._rect, scn, self._con)
         return self._buffer[:K.width * K.height].reshape(K.height, K.width)
 
@@ -147,7 +160,7 @@ class DepthRenderer:
         ``geomgroup`` (six 0/1 flags) limits the geoms drawn, as in ``mujoco.mj_multiRay``
         (default: every geom); ``window``: only that part of the image is drawn and returned."""
         K = self.K if window is None else window.intrinsics(self.K)
-        buffer = self._draw(mj_data, T_world_camera, geomgroup, K)
+        buffer = self._draw(mj_data, T_world_camera, geomgroup, K, colour=False)
         mujoco.mjr_readPixels(None, buffer, self._rect, self._con)
         return _depth_from_buffer(buffer, self.near, self.far)
 
@@ -155,7 +168,7 @@ class DepthRenderer:
                         geomgroup: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Depth as :meth:`depth` and the id of the geom each pixel shows (-1 for none), from one
         rendering."""
-        buffer = self._draw(mj_data, T_world_camera, geomgroup, self.K)
+        buffer = self._draw(mj_data, T_world_camera, geomgroup, self.K, colour=True)
         mujoco.mjr_readPixels(self._rgb, buffer, self._rect, self._con)
         scn = self._scene
         lut = np.full(scn.ngeom + 1, -1, np.int32)  # colour k is the scene's geom with segid k - 1
@@ -165,9 +178,20 @@ class DepthRenderer:
         return _depth_from_buffer(buffer, self.near, self.far), _ids_from_colours(self._rgb, lut)
 
     def close(self) -> None:
-        """Free the OpenGL resources (also freed when the renderer is collected)."""
-        self._con.free()
-        self._gl.free()
+        """Free the OpenGL resources (also freed when the renderer is collected), in this
+        renderer's own context: MuJoCo frees its context's buffers by name in whichever context is
+        current, which would blank another renderer's images."""
+        gl, con = getattr(self, "_gl", None), getattr(self, "_con", None)
+        if gl is None:
+            return
+        if con is not None:
+            with gl.as_current():  # and back to the context current before
+                con.free()
+        gl.free()
+        self._gl = None
+
+    def __del__(self) -> None:
+        self.close()
 
 
 @njit(cache=True, parallel=True)

@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 from numba import njit, prange
 
+from ..errors import ConfigError
 from .camera import Intrinsics
 from .render import DepthRenderer, Window
 
@@ -44,26 +45,33 @@ class SelfFilter:
                             K.z_min, K.z_max)  # pixel k here is pixel s k of the full image
         self.renderer = DepthRenderer(self.model, self.K)
 
-    def apply(self, depth: np.ndarray, q: np.ndarray, window: Window | None = None) -> np.ndarray:
+    def apply(self, depth: np.ndarray, q: np.ndarray, window: Window | None = None,
+              in_place: bool = False) -> np.ndarray:
         """``depth`` with the arms' pixels blanked; ``q`` (arms, 6): measured joint angles [rad];
         ``window``: only the pixels in it, widened to whole ``stride`` x ``stride`` blocks, are
-        filtered (the others are returned as they are)."""
+        filtered (the others are returned as they are); ``in_place``: blanked in ``depth`` itself
+        (float32, C-contiguous), which is returned, instead of in a copy."""
+        f = depth.flags
+        if in_place and not (depth.dtype == np.float32 and f.c_contiguous and f.writeable):
+            raise ConfigError(f"in-place self-filtering needs a writeable C-contiguous float32 image, "
+                              f"got {depth.dtype}, C-contiguous {f.c_contiguous}, writeable {f.writeable}")
         for adr, qa in zip(self.adr, q, strict=True):
             self.data.qpos[adr] = qa
         mujoco.mj_kinematics(self.model, self.data)
         coarse = None if window is None else window.strided(self.stride)
         arms = self.renderer.depth(self.data, self.T_world_camera, _SHOWN, coarse)
         r0, c0 = (0, 0) if coarse is None else (coarse.row * self.stride, coarse.col * self.stride)
-        return _blank(np.ascontiguousarray(depth, dtype=np.float32), arms, self.stride, self.margin, r0, c0)
+        out = depth if in_place else np.array(depth, dtype=np.float32, order="C")
+        _blank(out, arms, self.stride, self.margin, r0, c0)
+        return out
 
 
 @njit(cache=True, parallel=True)
 def _blank(depth, arms, stride, margin, r0, c0):  # pragma: no cover - compiled
-    """``depth`` with NaN where it is at or beyond the ``arms``' depth (NaN: no arm) less
+    """NaN in ``depth`` where it is at or beyond the ``arms``' depth (NaN: no arm) less
     ``margin``; ``arms`` has one pixel per ``stride`` x ``stride`` block of ``depth``, its first
     at row ``r0``, column ``c0``."""
     h, w = depth.shape
-    out = depth.copy()
     for r in prange(arms.shape[0]):
         for c in range(arms.shape[1]):
             limit = arms[r, c] - margin
@@ -72,5 +80,4 @@ def _blank(depth, arms, stride, margin, r0, c0):  # pragma: no cover - compiled
             for i in range(r0 + r * stride, min(r0 + r * stride + stride, h)):
                 for j in range(c0 + c * stride, min(c0 + c * stride + stride, w)):
                     if depth[i, j] >= limit:
-                        out[i, j] = np.nan
-    return out
+                        depth[i, j] = np.nan
