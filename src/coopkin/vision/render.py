@@ -6,6 +6,7 @@ depth image's own surface normals."""
 
 from __future__ import annotations
 
+import sys
 from typing import NamedTuple
 
 import mujoco
@@ -120,7 +121,19 @@ class DepthRenderer:
             self._scene.flags[flag] = 0
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
         self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
-        self._api = _gl_api()
+        self._api = GL = _gl_api()
+        # depth images are drawn into a framebuffer of one float depth buffer (no colour, no
+        # stencil): read back as it is; MuJoCo's own (colour + depth-stencil) serves the geom ids
+        self._depth_fbo, self._depth_rb = GL.glGenFramebuffers(1), GL.glGenRenderbuffers(1)
+        GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, self._depth_rb)
+        GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, GL.GL_DEPTH_COMPONENT32F, K.width, K.height)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._depth_fbo)
+        GL.glFramebufferRenderbuffer(GL.GL_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT, GL.GL_RENDERBUFFER,
+                                     self._depth_rb)
+        GL.glDrawBuffer(GL.GL_NONE)
+        GL.glReadBuffer(GL.GL_NONE)
+        if GL.glCheckFramebufferStatus(GL.GL_FRAMEBUFFER) != GL.GL_FRAMEBUFFER_COMPLETE:
+            raise RendererUnavailable("this OpenGL cannot draw into a float depth buffer alone")
         self._opt = mujoco.MjvOption()
         self._opt.sitegroup[:] = 0  # sites are markers, not surfaces: rays pass through them
         self._cam = mujoco.MjvCamera()
@@ -131,10 +144,14 @@ class DepthRenderer:
     def _draw(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray, geomgroup: np.ndarray | None,
               K: Intrinsics, colour: bool) -> np.ndarray:
         """Draw the scene through ``K`` (the renderer's or a window's), each geom in its
-        segmentation colour, or (``colour`` False) into the depth buffer alone (on llvmpipe, one
-        core, the document's cell at 640 x 480: 3.2 ms CPU instead of 4.2 with colour); the depth
-        buffer's array."""
+        segmentation colour into MuJoCo's framebuffer, or (``colour`` False) into the float depth
+        buffer alone (on llvmpipe, one core, the document's cell at 640 x 480: about 2.5 ms CPU,
+        against 4.2 with colour); the array the depth is read into."""
         self._gl.make_current()
+        if colour:
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
+        else:
+            self._api.glBindFramebuffer(self._api.GL_FRAMEBUFFER, self._depth_fbo)
         self._opt.geomgroup[:] = 1 if geomgroup is None else np.asarray(geomgroup, dtype=np.uint8)
         scn, n = self._scene, self.near
         mujoco.mjv_updateScene(self.model, mj_data, self._opt, None, self._cam,
@@ -161,7 +178,9 @@ class DepthRenderer:
         (default: every geom); ``window``: only that part of the image is drawn and returned."""
         K = self.K if window is None else window.intrinsics(self.K)
         buffer = self._draw(mj_data, T_world_camera, geomgroup, K, colour=False)
-        mujoco.mjr_readPixels(None, buffer, self._rect, self._con)
+        GL = self._api
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._depth_fbo)  # mjr_render ends on MuJoCo's
+        GL.glReadPixels(0, 0, K.width, K.height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT, buffer)
         return _depth_from_buffer(buffer, self.near, self.far)
 
     def depth_and_geoms(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray,
@@ -186,12 +205,15 @@ class DepthRenderer:
             return
         if con is not None:
             with gl.as_current():  # and back to the context current before
+                self._api.glDeleteFramebuffers(1, [self._depth_fbo])
+                self._api.glDeleteRenderbuffers(1, [self._depth_rb])
                 con.free()
         gl.free()
         self._gl = None
 
     def __del__(self) -> None:
-        self.close()
+        if not sys.is_finalizing():  # at exit the process's contexts go with it
+            self.close()
 
 
 @njit(cache=True, parallel=True)
