@@ -162,7 +162,8 @@ def main() -> int:
     res = {"seed": args.seed, "quick": args.quick, "window": args.window, "frames": frames,
            "simulated_s": simulated,
            "loop_wall_s": wall, "real_time_factor": simulated / wall, "cpu_s": cpu,
-           "real_time_factor_cpu": simulated / cpu,
+           "real_time_factor_cpu": simulated / cpu, "loop_cpu_s": m["cpu_time_s"],
+           "real_time_factor_loop_cpu": simulated / m["cpu_time_s"],
            "lp_num_threads": os.environ.get("LP_NUM_THREADS", "default"),
            "cpus": sorted(os.sched_getaffinity(0)), "load_average_start": load0,
            "load_average_end": os.getloadavg()[0],
@@ -177,7 +178,9 @@ def main() -> int:
     print(f"camera carry (seed {args.seed}{', window' if args.window else ''}): {simulated:.1f} s simulated, "
           f"{frames} frames at 30 Hz "
           f"640x480 in {wall:.1f} s wall: {res['real_time_factor']:.2f}x real time "
-          f"({res['real_time_factor_cpu']:.2f}x in CPU time; LP_NUM_THREADS {res['lp_num_threads']}, "
+          f"({res['real_time_factor_cpu']:.2f}x in CPU time with the carry's setup and metrics, "
+          f"{res['real_time_factor_loop_cpu']:.2f}x in the loop's own; "
+          f"LP_NUM_THREADS {res['lp_num_threads']}, "
           f"CPUs {res['cpus']}, load average {load0:.1f} -> {res['load_average_end']:.1f})")
     for k in [*labels, "control"]:
         w, c = split.wall.get(k, 0.0), split.cpu.get(k, 0.0)

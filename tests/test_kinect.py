@@ -3,7 +3,7 @@ looked up in the normal's quantiles), independent of its neighbours', new every 
 
 import numpy as np
 
-from coopkin.vision.kinect import KinectNoise
+from coopkin.vision.kinect import NORMAL_QUANTILES, KinectNoise
 
 
 def test_axial_draws_are_standard_normal_and_independent_between_pixels_and_frames():
@@ -49,3 +49,46 @@ def test_a_pixels_row_and_column_shifts_are_independent_and_widen_with_the_incid
     assert abs(dr.std() - expected) < 0.015 and abs(dc.std() - expected) < 0.015
     assert abs(dr.mean()) < 0.01 and abs(dc.mean()) < 0.01
     assert abs(np.corrcoef(dr, dc)[0, 1]) < 0.015
+
+
+def _reference(noise: KinectNoise, depth: np.ndarray, theta: np.ndarray, key: np.uint64,
+               z_min: float, z_max: float) -> np.ndarray:
+    """The noise model of KinectNoise.apply written out in NumPy, in the kernel's float32
+    operations and order: each pixel's sigmas, its SplitMix64 draw, the resampled noisy depth, the
+    1/z quantization and range."""
+    f32, u64 = np.float32, np.uint64
+    h, w = depth.shape
+    th = np.minimum(theta, f32(np.radians(89.0)))
+    q = th / (f32(np.pi / 2) - th)
+    a, b, z0, c = (f32(v) for v in (noise.a, noise.b, noise.z0, noise.c))
+    sigma = a + b * (depth - z0) * (depth - z0) + c * q * q / np.sqrt(depth)
+    sigma[~(theta <= f32(np.radians(noise.max_incidence_deg)))] = np.nan
+    with np.errstate(over="ignore"):
+        x = key + np.arange(h * w, dtype=u64).reshape(h, w) * u64(0x9E3779B97F4A7C15)
+        x = (x ^ (x >> u64(30))) * u64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> u64(27))) * u64(0x94D049BB133111EB)
+    r = x ^ (x >> u64(31))
+    n = [NORMAL_QUANTILES[(r >> u64(s)) & u64(0xFFFF)] for s in (0, 16, 32)]
+    sig_l = f32(noise.lateral_px) + f32(noise.lateral_angle) * q
+    i, j = np.mgrid[0:h, 0:w]
+    with np.errstate(divide="ignore", invalid="ignore"):  # no return: NaN shifts, NaN depth
+        ii = np.clip(i + np.rint(n[0] * sig_l).astype(int), 0, h - 1)
+        jj = np.clip(j + np.rint(n[1] * sig_l).astype(int), 0, w - 1)
+        z = np.where(np.isfinite(depth), depth[ii, jj] + n[2] * sigma[ii, jj], np.nan).astype(f32)
+        zq = f32(1.0) / (np.rint(f32(1.0 / noise.inv_depth_step) / z) * f32(noise.inv_depth_step))
+        return np.where((z > 0) & (zq >= f32(z_min)) & (zq <= f32(z_max)), zq, np.nan).astype(f32)
+
+
+def test_the_compiled_noise_is_bit_for_bit_its_model_written_out():
+    rng = np.random.default_rng(11)
+    r, c = np.mgrid[0:120, 0:160]
+    depth = (0.45 + 0.03 * r + 0.002 * c + rng.normal(0.0, 0.01, r.shape)).astype(np.float32)
+    depth[rng.random(r.shape) < 0.1] = np.nan  # no return
+    theta = rng.uniform(0.0, np.radians(88.0), r.shape).astype(np.float32)  # some beyond 80 deg
+    theta[np.isnan(depth)] = np.nan
+    noise = KinectNoise()
+    key = np.random.default_rng(3).integers(0, 2**64, dtype=np.uint64)
+    out = noise.apply(depth, theta, 0.5, 4.5, np.random.default_rng(3))
+    ref = _reference(noise, depth, theta, key, 0.5, 4.5)
+    assert 0.05 < np.isnan(out).mean() < 0.5  # dropouts, out of range and no return all occur
+    np.testing.assert_array_equal(out, ref)

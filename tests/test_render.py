@@ -2,6 +2,7 @@
 independent measurement of the same scene: MuJoCo's ray casting (mj_multiRay) through every pixel
 centre; and the self-filter against the geoms the rays hit."""
 
+import copy
 import os
 import subprocess
 import sys
@@ -174,6 +175,41 @@ def test_a_window_is_rendered_as_the_same_part_of_the_whole_image(scene):
     assert np.isnan(a[w.slices]).sum() > np.isnan(whole[w.slices]).sum()  # the window shows an arm
     outside[100:258, 202:414] = False  # the window widened to the self-filter's 2 x 2 blocks
     np.testing.assert_array_equal(b[outside], whole[outside])
+
+
+def test_the_static_geoms_kept_drawn_give_the_depth_of_everything_drawn_at_once(scene):
+    mj, d, T = scene
+    renderer = DepthRenderer(mj, K)
+    whole = Window(0, 0, K.height, K.width)  # a window draws every geom at once
+    layered = renderer.depth(d, T)
+    np.testing.assert_array_equal(layered, renderer.depth(d, T, window=whole))
+    static = renderer._layer[1]
+    # the box moved and the arms' joints turned: the static layer is kept, the depth still exact
+    d2 = mujoco.MjData(mj)
+    d2.qpos[:] = d.qpos
+    d2.qpos[0] += 0.04
+    d2.qpos[mj.joint("arm1_joint2").qposadr[0]] += 0.2
+    mujoco.mj_forward(mj, d2)
+    moved = renderer.depth(d2, T)
+    assert renderer._layer[1] is static
+    assert not np.array_equal(moved, layered, equal_nan=True)
+    np.testing.assert_array_equal(moved, renderer.depth(d2, T, window=whole))
+    # a static geom (the table) moved in the model, a geom group hidden, another camera pose:
+    # each draws the static layer again
+    table = mj.geom("table").id
+    mj2 = copy.copy(mj)
+    mj2.geom_pos[table, 2] -= 0.05
+    r2 = DepthRenderer(mj2, K)
+    r2.depth(d, T)
+    mujoco.mj_forward(mj2, d2)
+    np.testing.assert_array_equal(r2.depth(d2, T), r2.depth(d2, T, window=whole))
+    assert not np.array_equal(r2.depth(d2, T), moved, equal_nan=True)
+    hidden = np.array([1, 1, 0, 1, 1, 1], np.uint8)  # the pedestals (static)
+    np.testing.assert_array_equal(renderer.depth(d2, T, hidden), renderer.depth(d2, T, hidden, whole))
+    assert not np.array_equal(renderer.depth(d2, T, hidden), moved, equal_nan=True)
+    T2 = T.copy()
+    T2[:3, 3] += [0.05, 0.0, 0.02]
+    np.testing.assert_array_equal(renderer.depth(d2, T2), renderer.depth(d2, T2, window=whole))
 
 
 def test_windows_are_clipped_to_the_image_and_bad_ones_refused():

@@ -86,14 +86,16 @@ def _apply_kernel(depth, theta, key, normal, a, b, z0, c, lat_px, lat_ang, step,
     sigma = np.empty((h, w), dtype=np.float32)  # the axial sigma [m]; NaN beyond max_inc
     cap, half_pi, max_th = f32(np.radians(89.0)), f32(HALF_PI), f32(max_inc)
     a, b, z0, c = f32(a), f32(b), f32(z0), f32(c)
-    for i in prange(h):
+    nan = f32(np.nan)
+    for i in prange(h):  # in two loops over the row: each runs as vectors (together they do not)
+        t_row, z_row, q_row, s_row = theta[i], depth[i], ratio[i], sigma[i]
         for j in range(w):
-            th = min(theta[i, j], cap)
-            q = th / (half_pi - th)
-            z = depth[i, j]
-            ratio[i, j] = q
+            th = min(t_row[j], cap)
+            q_row[j] = th / (half_pi - th)
+        for j in range(w):
+            q, z = q_row[j], z_row[j]
             s = a + b * (z - z0) * (z - z0) + c * q * q / np.sqrt(z)
-            sigma[i, j] = s if theta[i, j] <= max_th else f32(np.nan)
+            s_row[j] = s if t_row[j] <= max_th else nan
     out = np.empty((h, w), dtype=np.float32)
     m16 = np.uint64(0xFFFF)
     lat_px, lat_ang = f32(lat_px), f32(lat_ang)

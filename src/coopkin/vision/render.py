@@ -24,6 +24,10 @@ NEAR = 0.05
 #: within 1.2 mm of a 6 cm radius (boxes and meshes are exact), at two thirds of the cost of
 #: MuJoCo's default 28 x 16 on llvmpipe.
 SLICES, STACKS = 16, 8
+#: MuJoCo's categories of scene elements drawn: the static ones (welded to the world), the moving
+#: ones, both.
+_STATIC, _DYNAMIC = int(mujoco.mjtCatBit.mjCAT_STATIC), int(mujoco.mjtCatBit.mjCAT_DYNAMIC)
+_ALL = _STATIC | _DYNAMIC
 
 
 class RendererUnavailable(CoopkinError):
@@ -140,13 +144,19 @@ class DepthRenderer:
         self._rect = mujoco.MjrRect(0, 0, K.width, K.height)
         self._buffer = np.empty(K.height * K.width, np.float32)
         self._rgb = np.empty((K.height, K.width, 3), np.uint8)
+        # the geoms MuJoCo draws as static (on bodies welded to the world, not mocap): their depth
+        # buffer is kept for the whole image and redrawn only when their key changes
+        body = mj_model.geom_bodyid
+        self._static = np.flatnonzero((mj_model.body_weldid[body] == 0) & (mj_model.body_mocapid[body] == -1))
+        self._layer: tuple[bytes, np.ndarray] | None = None
 
     def _draw(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray, geomgroup: np.ndarray | None,
-              K: Intrinsics, colour: bool) -> np.ndarray:
-        """Draw the scene through ``K`` (the renderer's or a window's), each geom in its
-        segmentation colour into MuJoCo's framebuffer, or (``colour`` False) into the float depth
-        buffer alone (on llvmpipe, one core, the document's cell at 640 x 480: about 2.5 ms CPU,
-        against 4.2 with colour); the array the depth is read into."""
+              K: Intrinsics, colour: bool, categories: int = _ALL) -> np.ndarray:
+        """Draw the scene's ``categories`` (``mjtCatBit`` flags) through ``K`` (the renderer's or
+        a window's), each geom in its segmentation colour into MuJoCo's framebuffer, or
+        (``colour`` False) into the float depth buffer alone (on llvmpipe, one core, the
+        document's cell at 640 x 480: about 2.5 ms CPU, against 4.2 with colour); the array the
+        depth is read into."""
         self._gl.make_current()
         if colour:
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
@@ -154,8 +164,7 @@ class DepthRenderer:
             self._api.glBindFramebuffer(self._api.GL_FRAMEBUFFER, self._depth_fbo)
         self._opt.geomgroup[:] = 1 if geomgroup is None else np.asarray(geomgroup, dtype=np.uint8)
         scn, n = self._scene, self.near
-        mujoco.mjv_updateScene(self.model, mj_data, self._opt, None, self._cam,
-                               mujoco.mjtCatBit.mjCAT_STATIC | mujoco.mjtCatBit.mjCAT_DYNAMIC, scn)
+        mujoco.mjv_updateScene(self.model, mj_data, self._opt, None, self._cam, categories, scn)
         T = np.asarray(T_world_camera, dtype=float)
         for cam in scn.camera:  # both eyes: the optical frame (z forward, y down) as OpenGL's camera
             cam.pos[:], cam.forward[:], cam.up[:] = T[:3, 3], T[:3, 2], -T[:3, 1]
@@ -176,12 +185,38 @@ class DepthRenderer:
         """Depth along the optical axis [m], float32 (H, W), NaN where no geom is within ``far``;
         ``geomgroup`` (six 0/1 flags) limits the geoms drawn, as in ``mujoco.mj_multiRay``
         (default: every geom); ``window``: only that part of the image is drawn and returned."""
-        K = self.K if window is None else window.intrinsics(self.K)
-        buffer = self._draw(mj_data, T_world_camera, geomgroup, K, colour=False)
+        if window is not None:
+            buffer = self._depth_buffer(mj_data, T_world_camera, geomgroup, window.intrinsics(self.K), _ALL)
+            return _depth_from_buffer(buffer, self.near, self.far)
+        static = self._static_layer(mj_data, T_world_camera, geomgroup)
+        dynamic = self._depth_buffer(mj_data, T_world_camera, geomgroup, self.K, _DYNAMIC)
+        return _depth_from_layers(dynamic, static, self.near, self.far)
+
+    def _depth_buffer(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray,
+                      geomgroup: np.ndarray | None, K: Intrinsics, categories: int) -> np.ndarray:
+        """The reversed-z depth buffer (bottom row first) of ``categories`` drawn through ``K``."""
+        buffer = self._draw(mj_data, T_world_camera, geomgroup, K, colour=False, categories=categories)
         GL = self._api
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._depth_fbo)  # mjr_render ends on MuJoCo's
         GL.glReadPixels(0, 0, K.width, K.height, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT, buffer)
-        return _depth_from_buffer(buffer, self.near, self.far)
+        return buffer
+
+    def _static_layer(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray,
+                      geomgroup: np.ndarray | None) -> np.ndarray:
+        """The depth buffer of the static geoms alone over the whole image, drawn again only when
+        the camera pose, ``geomgroup`` or a static geom (its pose, size, colour, group) changed.
+        A pixel's depth is its nearest fragment's, and each geom's fragments do not depend on the
+        others drawn: the nearer of this layer and the moving geoms' buffer is, bit for bit, the
+        depth of everything drawn at once (``tests/test_render.py``)."""
+        m, g = self.model, self._static
+        key = b"".join(np.ascontiguousarray(a).tobytes() for a in (
+            np.asarray(T_world_camera, dtype=float), np.ones(6, np.uint8) if geomgroup is None else
+            np.asarray(geomgroup, dtype=np.uint8), mj_data.geom_xpos[g], mj_data.geom_xmat[g], m.geom_size[g],
+            m.geom_rgba[g], m.geom_group[g], m.geom_type[g], m.geom_dataid[g]))
+        if self._layer is None or self._layer[0] != key:
+            buffer = self._depth_buffer(mj_data, T_world_camera, geomgroup, self.K, _STATIC)
+            self._layer = (key, buffer.copy())
+        return self._layer[1]
 
     def depth_and_geoms(self, mj_data: mujoco.MjData, T_world_camera: np.ndarray,
                         geomgroup: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -224,6 +259,18 @@ def _depth_from_buffer(buffer, near, far):  # pragma: no cover - compiled
     for i in prange(h):
         for j in range(w):
             b = np.float64(buffer[h - 1 - i, j])
+            out[i, j] = far * near / (b * (far - near) + near) if b > 0.0 else np.nan
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _depth_from_layers(dynamic, static, near, far):  # pragma: no cover - compiled
+    """:func:`_depth_from_buffer` of the nearer of two reversed-z buffers (the larger value)."""
+    h, w = dynamic.shape
+    out = np.empty((h, w), np.float32)
+    for i in prange(h):
+        for j in range(w):
+            b = np.float64(max(dynamic[h - 1 - i, j], static[h - 1 - i, j]))
             out[i, j] = far * near / (b * (far - near) + near) if b > 0.0 else np.nan
     return out
 
