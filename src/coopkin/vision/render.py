@@ -184,7 +184,9 @@ class DepthRenderer:
               geomgroup: np.ndarray | None = None, window: Window | None = None) -> np.ndarray:
         """Depth along the optical axis [m], float32 (H, W), NaN where no geom is within ``far``;
         ``geomgroup`` (six 0/1 flags) limits the geoms drawn, as in ``mujoco.mj_multiRay``
-        (default: every geom); ``window``: only that part of the image is drawn and returned."""
+        (default: every geom); ``window``: only that part of the image is drawn and returned.
+        The whole image draws only the moving geoms over the static ones' kept depth
+        (:meth:`_static_layer`); a window draws every geom."""
         if window is not None:
             buffer = self._depth_buffer(mj_data, T_world_camera, geomgroup, window.intrinsics(self.K), _ALL)
             return _depth_from_buffer(buffer, self.near, self.far)
