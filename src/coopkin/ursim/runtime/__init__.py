@@ -53,7 +53,8 @@ from .builtins import (
     robot_builtins,
     to_str,
 )
-from .interpreter import MAX_CRITICAL_STATEMENTS, MAX_STATEMENTS_PER_STEP, Interpreter
+from .interpreter import Interpreter
+from .threads import MAX_CRITICAL_STATEMENTS, MAX_STATEMENTS_PER_STEP
 
 __all__ = [
     "MAX_CRITICAL_STATEMENTS",
