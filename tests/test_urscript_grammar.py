@@ -8,8 +8,9 @@ from urcl_render import render
 
 from coopkin.ur.urscript import URScriptSyntaxError, parse_program
 from coopkin.ur.urscript import ast as nodes
+from coopkin.ur.urscript.cursor import MAX_NESTING
 from coopkin.ur.urscript.lexer import MAX_SOURCE_CHARS
-from coopkin.ur.urscript.parser import MAX_EXPR_DEPTH, MAX_NESTING
+from coopkin.ur.urscript.parser import MAX_EXPR_DEPTH
 
 DATA = Path(__file__).parent / "data"
 

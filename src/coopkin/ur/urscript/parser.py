@@ -1,27 +1,19 @@
-"""URScript parser: text -> ``Program`` (recursive descent for statements, precedence climbing for
-binary operators).
-
-Operator precedence, lowest first (all binary operators associate to the left):
-``or``/``xor``, ``and``, ``not``, comparisons (``== != < > <= >=``), ``+ -``, ``* / %``,
-unary ``-``/``+``, then calls and indexing. ``p[...]`` with six elements is a pose literal; with one
-element it indexes a variable named ``p``.
+"""URScript parser: text -> ``Program``, by recursive descent over statements (expressions:
+:mod:`.expressions`, precedence climbing).
 
 Statements end at a newline, or where the next token can only start a new statement (a name or a
 statement keyword on the same line, as in ur_rtde's ``x = # comment`` / ``0    global y = ...``).
 ``def``, ``thread`` and ``sec`` define functions, threads and secondary programs. Leading
 ``stop program`` lines (UR's drivers send them before a program) are skipped. Pathological texts get
 a syntax error, never a Python recursion error: blocks, brackets and unary operators nest at most
-``MAX_NESTING`` deep, and an expression tree is at most ``MAX_EXPR_DEPTH`` nodes deep.
+:data:`.cursor.MAX_NESTING` deep, and an expression tree is at most ``MAX_EXPR_DEPTH`` nodes deep.
 """
 
 from __future__ import annotations
 
 from .ast import (
     Assign,
-    Binary,
     Break,
-    Call,
-    Const,
     Continue,
     Critical,
     Expr,
@@ -33,28 +25,20 @@ from .ast import (
     IndexAssign,
     Join,
     Kill,
-    ListExpr,
-    Logic,
     Name,
     Param,
-    PoseExpr,
     Program,
     Return,
     RunExpr,
     Stmt,
-    Unary,
     While,
     deepest_expression,
 )
+from .expressions import ExpressionParser
 from .lexer import Token, TokenKind, URScriptSyntaxError, tokenize
 
-MAX_NESTING = 100
 MAX_EXPR_DEPTH = 120
 _BLOCK_END = ("end", "elif", "else")
-#: Binary operators -> precedence (higher binds tighter); ``not`` sits between ``and`` and comparisons.
-_BINARY = {"or": 1, "xor": 1, "and": 2, "==": 4, "!=": 4, "<": 4, ">": 4, "<=": 4, ">=": 4,
-           "+": 5, "-": 5, "*": 6, "/": 6, "%": 6}
-_NOT_PREC = 3
 _STATEMENT_KEYWORDS = frozenset({"def", "sec", "thread", "if", "while", "return", "global", "local", "run",
                                  "join", "kill", "halt", "break", "continue", "enter_critical",
                                  "exit_critical", "True", "False"})
@@ -65,68 +49,17 @@ def parse_program(source: str) -> Program:
     return _Parser(tokenize(source)).program(source)
 
 
-class _Parser:
+class _Parser(ExpressionParser):
     def __init__(self, tokens: list[Token]) -> None:
-        self.tokens = tokens
-        self.pos = 0
+        super().__init__(tokens)
         self.loop_depth = 0
-        self.nesting = 0
         self.functions: dict[str, FuncDef] = {}
 
-    # -- token helpers -------------------------------------------------------------------------
-    @property
-    def tok(self) -> Token:
-        return self.tokens[self.pos]
-
-    def peek(self, offset: int = 1) -> Token:
-        return self.tokens[min(self.pos + offset, len(self.tokens) - 1)]
-
-    def advance(self) -> Token:
-        tok = self.tokens[self.pos]
-        if tok.kind is not TokenKind.EOF:
-            self.pos += 1
-        return tok
-
-    def error(self, what: str, tok: Token | None = None) -> URScriptSyntaxError:
-        tok = tok or self.tok
-        return URScriptSyntaxError(what, tok.line, tok.col)
-
-    def enter(self) -> None:
-        self.nesting += 1
-        if self.nesting > MAX_NESTING:
-            raise self.error(f"nested more than {MAX_NESTING} levels deep")
-
+    # -- statement boundaries ------------------------------------------------------------------
     def starts_statement(self, tok: Token) -> bool:
         if tok.kind is TokenKind.KEYWORD:
             return tok.text in _STATEMENT_KEYWORDS
         return tok.kind is TokenKind.NAME
-
-    def describe(self, tok: Token) -> str:
-        if tok.kind is TokenKind.EOF:
-            return "end of program"
-        if tok.kind is TokenKind.NEWLINE:
-            return "end of line"
-        return repr(tok.text)
-
-    def expect_op(self, op: str) -> Token:
-        if not self.tok.is_op(op):
-            raise self.error(f"expected '{op}', found {self.describe(self.tok)}")
-        return self.advance()
-
-    def expect_keyword(self, word: str, context: str = "") -> Token:
-        if not self.tok.is_keyword(word):
-            suffix = f" {context}" if context else ""
-            raise self.error(f"expected '{word}'{suffix}, found {self.describe(self.tok)}")
-        return self.advance()
-
-    def expect_name(self, what: str) -> str:
-        if self.tok.kind is not TokenKind.NAME:
-            raise self.error(f"expected {what}, found {self.describe(self.tok)}")
-        return self.advance().text
-
-    def skip_newlines(self) -> None:
-        while self.tok.kind is TokenKind.NEWLINE:
-            self.advance()
 
     def end_of_statement(self) -> None:
         if self.tok.kind is TokenKind.NEWLINE:
@@ -314,110 +247,3 @@ class _Parser:
         self.expect_op("(")
         self.expect_op(")")
         return RunExpr(line=line, thread=name)
-
-    # -- expressions ---------------------------------------------------------------------------
-    def expression(self, min_prec: int = 1) -> Expr:
-        self.enter()
-        if self.tok.is_keyword("not") and min_prec <= _NOT_PREC:
-            op = self.advance()
-            left: Expr = Unary(line=op.line, col=op.col, op="not", operand=self.expression(_NOT_PREC))
-        else:
-            left = self.unary()
-        while True:
-            tok = self.tok
-            prec = _BINARY.get(tok.text) if tok.kind in (TokenKind.OP, TokenKind.KEYWORD) else None
-            if prec is None or prec < min_prec:
-                break
-            self.advance()
-            right = self.expression(prec + 1)
-            node = Logic if tok.text in ("and", "or") else Binary
-            left = node(line=tok.line, col=tok.col, op=tok.text, left=left, right=right)
-        self.nesting -= 1
-        return left
-
-    def unary(self) -> Expr:
-        if self.tok.is_op("-", "+"):
-            op = self.advance()
-            self.enter()
-            operand = self.unary()
-            self.nesting -= 1
-            if isinstance(operand, Const) and type(operand.value) in (int, float):
-                value = -operand.value if op.text == "-" else operand.value
-                return Const(line=op.line, col=op.col, value=value)
-            return Unary(line=op.line, col=op.col, op=op.text, operand=operand)
-        return self.postfix()
-
-    def postfix(self) -> Expr:
-        node = self.primary()
-        while True:
-            if self.tok.is_op("["):
-                line = self.advance().line
-                node = Index(line=line, target=node, index=self.expression())
-                self.expect_op("]")
-            elif self.tok.is_op("("):
-                raise self.error("only a function name can be called")
-            else:
-                return node
-
-    def primary(self) -> Expr:
-        tok = self.advance()
-        kind, line = tok.kind, tok.line
-        if kind is TokenKind.INT:
-            return Const(line=line, value=int(tok.text))
-        if kind is TokenKind.FLOAT:
-            return Const(line=line, value=float(tok.text))
-        if kind is TokenKind.STRING:
-            return Const(line=line, value=tok.text)
-        if tok.is_keyword("True", "False"):
-            return Const(line=line, value=tok.text == "True")
-        if kind is TokenKind.NAME:
-            if self.tok.is_op("("):
-                return self.call(tok)
-            if tok.text == "p" and self.tok.is_op("["):
-                return self.pose_or_index(tok)
-            return Name(line=line, name=tok.text)
-        if tok.is_op("("):
-            inner = self.expression()
-            self.expect_op(")")
-            return inner
-        if tok.is_op("["):
-            return ListExpr(line=line, items=self.sequence("]"))
-        raise self.error(f"unexpected {self.describe(tok)} in expression", tok)
-
-    def sequence(self, closer: str) -> list[Expr]:
-        items: list[Expr] = []
-        while not self.tok.is_op(closer):
-            if items:
-                self.expect_op(",")
-            items.append(self.expression())
-        self.advance()
-        return items
-
-    def pose_or_index(self, tok: Token) -> Expr:
-        self.advance()
-        items = self.sequence("]")
-        if len(items) == 6:
-            return PoseExpr(line=tok.line, items=items)
-        if len(items) == 1:
-            return Index(line=tok.line, target=Name(line=tok.line, name="p"), index=items[0])
-        raise self.error(f"a pose p[...] needs 6 elements, got {len(items)}", tok)
-
-    def call(self, name: Token) -> Expr:
-        self.advance()
-        args: list[Expr] = []
-        kwargs: list[tuple[str, Expr]] = []
-        while not self.tok.is_op(")"):
-            if args or kwargs:
-                self.expect_op(",")
-            if self.tok.kind is TokenKind.NAME and self.peek().is_op("="):
-                key = self.advance().text
-                self.advance()
-                if any(k == key for k, _ in kwargs):
-                    raise self.error(f"argument '{key}' given twice")
-                kwargs.append((key, self.expression()))
-            elif kwargs:
-                raise self.error("positional argument after a keyword argument")
-            else:
-                args.append(self.expression())
-        self.advance()
-        return Call(line=name.line, col=name.col, func=name.text, args=args, kwargs=kwargs)
