@@ -24,13 +24,13 @@ import numpy.typing as npt
 from ..kinematics import ArmModel
 from ..robots.sim import SimArm
 from ..ur.rtde import MessageLevel
-from ..ur.urscript import Program, URScriptError, parse_program
+from ..ur.urscript import URScriptError, parse_program
 from .arm import MotionLayer, make_arm
 from .io_state import IOState
 from .modes import SPECS, ControllerSpec, RobotMode, RuntimeState, SafetyMode
 from .motion_hooks import ArmHooks
+from .program_control import ProgramControl
 from .registers import Registers
-from .runtime import Interpreter
 from .secondary import SecondaryPrograms, is_secondary
 from .snapshot import cycle_outputs
 from .tcp import log
@@ -43,7 +43,7 @@ MAX_PENDING_PACKAGES = 64
 #: Cycles of snapshots kept for RTDE clients that wake late (they still get every package).
 HISTORY = 16
 
-class Controller(ArmHooks, IOState, Registers):
+class Controller(ArmHooks, IOState, Registers, ProgramControl):
     """A UR controller (CB3 ``series=3`` or e-Series ``series=5``) driving a MuJoCo arm.
 
     Public state, read from any thread: ``robot_mode``, ``safety_mode``, ``runtime_state``,
@@ -63,10 +63,7 @@ class Controller(ArmHooks, IOState, Registers):
         self.init_io()
         self.init_registers()
         self.extra_outputs = extra_outputs
-        self.robot_mode = RobotMode.RUNNING if powered else RobotMode.POWER_OFF
-        self.safety_mode = SafetyMode.NORMAL
-        self.runtime_state = RuntimeState.STOPPED
-        self.program_name = "<unnamed>"
+        self.init_program_control(powered)
         self.last_error: str | None = None
         self.cycles = 0
         self.overruns = 0
@@ -83,9 +80,6 @@ class Controller(ArmHooks, IOState, Registers):
         self._listeners: list[Callable[[str, MessageLevel], None]] = []
         self._stamps: dict[str, float] = {}  # controller time [s] of each RTDE input's last update
         self.watchdogs = Watchdogs()
-        self._program: Program | None = None  # parsed and not yet run
-        self._source = ""  # the loaded program's text
-        self._interp: Interpreter | None = None
         #: ``sec`` programs, running beside the main program.
         self.secondary = SecondaryPrograms(self, lambda text: self._report(text, error=True))
         self._cond = threading.Condition()
@@ -254,114 +248,6 @@ class Controller(ArmHooks, IOState, Registers):
         with self._lock:
             if fn in self._listeners:
                 self._listeners.remove(fn)
-
-    def play(self) -> bool:
-        """Resume a paused program or restart the loaded one (the dashboard's ``play``)."""
-        return bool(self.call(self._play))
-
-    def pause(self) -> bool:
-        """Pause the running program and stop the arm."""
-        return bool(self.call(lambda: self._pause("paused") if self._playing() else False))
-
-    def stop_program(self) -> bool:
-        """Stop the program and the arm (the dashboard's ``stop``); stopping when nothing runs succeeds,
-        as on a UR (ur_rtde's reconnect stops its script, then sends ``stop`` and expects "Stopped")."""
-        return bool(self.call(lambda: self._stop_program(None, halt=True)))
-
-    def set_power(self, mode: RobotMode) -> None:
-        """Power off, power on (IDLE, brakes engaged) or release the brakes (RUNNING)."""
-        self.call(lambda: self._set_power(mode))
-
-    def unlock_protective_stop(self) -> None:
-        """Leave a protective stop (the arm stays at rest)."""
-        self.call(self._unlock)
-
-    # -- program control (controller thread) ---------------------------------------------------
-    def _playing(self) -> bool:
-        return self._interp is not None and self.runtime_state is RuntimeState.PLAYING
-
-    def _active(self) -> bool:
-        return self._interp is not None and self.runtime_state is not RuntimeState.STOPPED
-
-    def _ready(self) -> str | None:
-        if self.safety_mode is not SafetyMode.NORMAL:
-            return "robot is in a protective stop"
-        if self.robot_mode is not RobotMode.RUNNING:
-            return f"robot is not running (mode {self.robot_mode.name})"
-        return None
-
-    def _load(self, program: Program, source: str, play: bool = True) -> None:
-        self._stop_program(None)
-        self._program, self._source = program, source
-        self.program_name = program.main.name if program.main is not None else "<unnamed>"
-        if play:
-            self._play()
-
-    def _play(self) -> bool:
-        if not self._source:
-            return False
-        if (why := self._ready()) is not None:
-            self._report(f"cannot start program {self.program_name}: {why}", error=True)
-            return False
-        if self._interp is not None and self.runtime_state is RuntimeState.PAUSED:
-            self.watchdogs.rearm(self.cycles * self.period)
-        elif self.runtime_state is RuntimeState.STOPPED:
-            program, self._program = self._program, None
-            try:
-                self._interp = Interpreter(program or parse_program(self._source), self)
-            except URScriptError as exc:
-                self._report(str(exc), error=True)
-                return False
-        self.runtime_state = RuntimeState.PLAYING
-        return True
-
-    def _pause(self, why: str) -> bool:
-        self.runtime_state = RuntimeState.PAUSED
-        self.arm.halt(float(self.model.limits.qdd_max.max()))
-        log.info("program %s %s", self.program_name, why)
-        return True
-
-    def _stop_program(self, error: str | None, *, halt: bool = False, ended: bool = False) -> bool:
-        """End the program; ``error`` reports why. The arm stops at its command's deceleration when the
-        program is replaced, at the joint acceleration limit after an error or an explicit stop; a
-        move still running when the program ``ended`` (a last move with a blend radius) runs on."""
-        if self._interp is not None:
-            self._interp.stop()
-        self._interp = None
-        self.watchdogs.clear()
-        was = self.runtime_state
-        self.runtime_state = RuntimeState.STOPPED
-        if error is not None:
-            self._report(error, error=True)
-        if error is not None or halt:
-            self.arm.halt(float(self.model.limits.qdd_max.max()))
-        elif was is not RuntimeState.STOPPED and not (ended and self.arm.moving_to_target):
-            self.arm.halt()
-        return True
-
-    def protective_stop(self, reason: str) -> None:
-        """Enter a protective stop now (clock thread only): the program ends, the reference freezes."""
-        if self.arm.fault is None:
-            self.arm.fault = reason
-        self._check_fault()
-
-    def _check_fault(self) -> None:
-        if self.arm.fault is not None and self.safety_mode is SafetyMode.NORMAL:
-            self.safety_mode = SafetyMode.PROTECTIVE_STOP
-            self._stop_program(f"Protective stop: {self.arm.fault}")
-            self.arm.hard_stop()
-
-    def _set_power(self, mode: RobotMode) -> None:
-        if mode is RobotMode.POWER_OFF:
-            self._stop_program(None)
-            self.arm.hard_stop()
-            self.robot_mode = mode
-        elif mode is RobotMode.RUNNING or self.robot_mode is RobotMode.POWER_OFF:
-            self.robot_mode = mode
-
-    def _unlock(self) -> None:
-        self.safety_mode = SafetyMode.NORMAL
-        self.arm.clear_fault()
 
     def _report(self, text: str, level: MessageLevel = MessageLevel.ERROR_MESSAGE, *,
                 error: bool = False) -> None:
