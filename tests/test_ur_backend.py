@@ -123,16 +123,16 @@ def test_program_with_a_syntax_error_is_reported_with_its_line(model):
 
 
 def test_two_arms_carry_over_rtde_and_the_speedj_hold_lag(model, tmp_path):
-    from coopkin.experiments import dual_arm
+    from coopkin.experiments import dual_arm, dual_arm_ur
 
     short = dual_arm.RunSpec("short", "short lift", 0.0, 0.05, 0.0)
-    fixed = dual_arm.run_network(model, tmp_path / "fix", short, ("127.0.0.56", "127.0.0.57"))
+    fixed = dual_arm_ur.run_network(model, tmp_path / "fix", short, ("127.0.0.56", "127.0.0.57"))
     assert not fixed["dropped"] and fixed["stopped"] == ""
     assert fixed["object_position_peak_mm"] < 5.0 and fixed["relative_tcp_drift_mm"] < 1.0
     for lat in fixed["command_latency"].values():
         assert lat["samples"] > 100 and lat["median_s"] < 0.05
-    held = dual_arm.run_network(model, tmp_path / "hold", short, ("127.0.0.58", "127.0.0.59"),
-                                speedj_hold=0.072)
+    held = dual_arm_ur.run_network(model, tmp_path / "hold", short, ("127.0.0.58", "127.0.0.59"),
+                                   speedj_hold=0.072)
     peak = max(fixed["arm_tracking_error_peak_mm"].values())
     assert max(held["arm_tracking_error_peak_mm"].values()) > peak
 

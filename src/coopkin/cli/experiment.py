@@ -137,6 +137,7 @@ def _dual_arm(args: argparse.Namespace) -> list[str]:
                                compensate_delay=bool(args.compensate_delay), cell=cell,
                                perception=bool(args.perception))
         return [f"{r}: {m['stopped']}" for r, m in results.items() if m["stopped"]]
+    from ..experiments.dual_arm_ur import run_network
     from ..ursim.main import check_address
 
     hosts = tuple(h.strip() for h in (args.robot or URSIM_PAIR).split(","))
@@ -148,8 +149,8 @@ def _dual_arm(args: argparse.Namespace) -> list[str]:
     if cell is not None:
         runs = (cell.name,)
     for r in runs:
-        m = dual_arm.run_network(model, args.out / r, dual_arm.RUNS[r] if cell is None else None, hosts,
-                                 speedj_hold=args.speedj_hold, cell=cell)
+        m = run_network(model, args.out / r, dual_arm.RUNS[r] if cell is None else None, hosts,
+                        speedj_hold=args.speedj_hold, cell=cell)
         lat = {k: round(v.get("median_s", 0) * 1e3, 1) for k, v in m["command_latency"].items()}
         print(f"{r} over RTDE ({', '.join(hosts)}): object RMS {m['object_position_rms_mm']:.2f} mm, "
               f"peak {m['object_position_peak_mm']:.2f} mm, dropped {m['dropped']}, latency {lat} ms")

@@ -25,6 +25,7 @@ from ..sim.scene import PadSpec
 from ..team import Member, Team
 from . import dual_arm
 from .common import print_table, write_metrics
+from .dual_arm_ur import Placeholder
 
 _log = logging.getLogger(__name__)
 
@@ -103,7 +104,7 @@ def planned_speed_ratios(cell: Cell) -> list[float]:
     check's IK path) as a fraction of its limits."""
     pad = PadSpec()
     models = arm_models(cell, pad)
-    team = Team([Member(a.name, dual_arm.Placeholder(m, cell.controller.period), ArmController(m),
+    team = Team([Member(a.name, Placeholder(m, cell.controller.period), ArmController(m),
                         a.T_world_base, f, o)
                  for a, m, f, o in zip(cell.arms, models, cell.grasp.faces, pad_offsets(cell), strict=True)],
                 cell.object.size)

@@ -2,7 +2,8 @@
 runs the document's cell three times — its two runs (0.60 m lift from a low start; 0.20 m lift from
 a higher start, then the §7 path) and the full §7 path from the table; with one it runs that cell.
 An optional speedj-like command hold reproduces §4.7.5. The cell assembles the world
-(:mod:`coopkin.cell.world`); this module chooses cells, runs them and scores them."""
+(:mod:`coopkin.cell.world`); this module chooses cells, runs them on the simulation and scores
+them (over RTDE: :mod:`.dual_arm_ur`)."""
 
 from __future__ import annotations
 
@@ -17,20 +18,11 @@ import numpy as np
 from ..blend import Blended
 from ..carry import CarryLog, CarryRunner
 from ..cell import Cell
-from ..cell.path import object_start
 from ..cell.shipped import document_cell, find_cell
+from ..cell.world import build as build_cell
 from ..cell.world import (
-    arm_models,
-    check_cell,
-    controller_for,
-    grasp_params,
-    pad_offsets,
-    plan,
-    scene_of,
     with_document_run,
 )
-from ..cell.world import build as build_cell
-from ..control import ArmController
 from ..coopspace import CooperativeGains
 from ..errors import ConfigError, CoopkinError
 from ..ftsensor import FTSensorSpec
@@ -42,8 +34,8 @@ from ..progress import bar as progress_bar
 from ..report.figures import plot_paths, plot_series
 from ..robots.latency import LatencyModel
 from ..robots.sim import SimWorld
-from ..sim.scene import PadSpec, SceneSpec
-from ..team import Member, Team
+from ..sim.scene import SceneSpec
+from ..team import Team
 from .carry_metrics import carry_metrics
 from .common import KP, write_metrics
 
@@ -131,7 +123,8 @@ def build(model: ArmModel | None, run: RunSpec, latency: LatencyModel | list[Lat
     return cw.scene, cw.world, cw.team, cw.runner, cw.phases
 
 
-def _figures(out_dir: Path, log: CarryLog, names: list[str], title: str) -> None:
+def carry_figures(out_dir: Path, log: CarryLog, names: list[str], title: str) -> None:
+    """The carry's figures into ``out_dir``: arm errors, object height, object error, pad forces, path."""
     t = np.asarray(log.t)
     marks = [v for k, v in log.phases.items() if k != "approach"]
     e_arm = 1e3 * np.linalg.norm(np.asarray(log.e)[:, :, :3], axis=2)
@@ -227,7 +220,7 @@ def carry(cell: Cell, out_dir: Path, *, latency: LatencyModel | list[LatencyMode
             if camera is not None:
                 camera.write(mcap_log)
     if figures:
-        _figures(out_dir, log, names, m["title"])
+        carry_figures(out_dir, log, names, m["title"])
     seeds = {"force_sensor": seed} | ({"camera": camera.seed} if camera is not None else {})
     write_metrics(out_dir, m, cell=cell, seeds=seeds)
     return m
@@ -254,7 +247,8 @@ _COLUMNS = ["object_position_rms_mm", "object_position_peak_mm", "object_rotatio
             "relative_tcp_drift_mm", "max_joint_speed_rad_s", "dropped", "real_time_factor"]
 
 
-def _overridden(cell: Cell, model: ArmModel | None, settings: dict[str, object]) -> Cell:
+def with_overrides(cell: Cell, model: ArmModel | None, settings: dict[str, object]) -> Cell:
+    """``cell`` with ``model``'s preset and each setting (cell key -> value) that is not None."""
     if model is not None:
         cell = cell.override("arms.preset", model.name)
     for key, value in settings.items():
@@ -278,8 +272,8 @@ def run(model: ArmModel | None, out_dir: Path, *, runs: tuple[str, ...] = tuple(
         raise ConfigError(f"unknown dual-arm run(s) {unknown}; choose from {sorted(RUNS)}")
     settings = {"controller.period": period, "controller.coordination": coordination,
                 "controller.force_sensor": sensor, "path.blend": blend}
-    cells = ({cell.name: _overridden(cell, model, settings)} if cell is not None else
-             {r: _overridden(run_cell(RUNS[r]), model, settings) for r in runs})
+    cells = ({cell.name: with_overrides(cell, model, settings)} if cell is not None else
+             {r: with_overrides(run_cell(RUNS[r]), model, settings) for r in runs})
     results = {}
     for name, c in cells.items():
         delays = (delay_cycles,) * len(c.arms) if isinstance(delay_cycles, int) else tuple(delay_cycles)
@@ -310,96 +304,3 @@ def run(model: ArmModel | None, out_dir: Path, *, runs: tuple[str, ...] = tuple(
                  for c in _COLUMNS]
         print(name.ljust(14) + "".join(cells))
     return results
-
-
-class Placeholder:
-    """Stands in for a robot while a plan is checked (only ``model`` and ``period`` are used)."""
-
-    def __init__(self, model: ArmModel, period: float = 0.008) -> None:
-        self.model, self.period = model, period
-
-
-def build_ur(cell: Cell, hosts: tuple[str, ...], speedj_time_s: float | None = None, port_offset: int = 0,
-             serve: bool = True):
-    """The cell over the network: each arm a UR controller at ``hosts`` (with ``serve``, simulated
-    controllers sharing one world are started here, in a process of their own; the world's truth
-    scores the run). The pad forces come from each controller's ``actual_TCP_force``. Returns
-    (scene, team_process or None, team, runner, phases)."""
-    from ..robots.ur import URRobot
-    from ..ursim.team_process import TeamProcess
-
-    pad = PadSpec()
-    for i, a in enumerate(cell.arms):
-        if a.joint_speed_scale != 1.0:
-            raise cell.error(f"arms[{i}].joint_speed_scale", "reduced joint speed limits apply only with "
-                             "--backend sim", a.name)
-    models = arm_models(cell, pad)
-    if len({m.name for m in models}) != 1:
-        raise cell.error("arms", "the simulated controllers share one arm type; use --backend sim for a "
-                         "mixed team")
-    params = grasp_params(cell)
-    check_cell(cell, models, pad, params)
-    spec = scene_of(cell, models, pad)
-    period = cell.controller.period
-    offsets = pad_offsets(cell)
-    planner = Team([Member(a.name, Placeholder(m, period), ArmController(m), a.T_world_base, f, o)
-                    for a, m, f, o in zip(cell.arms, models, cell.grasp.faces, offsets, strict=True)],
-                   cell.object.size)
-    _, phases, _, q0 = plan(cell, planner, params)
-    sim = TeamProcess(models[0], spec, q0, hosts, port_offset=port_offset) if serve else None
-    try:
-        robots = [URRobot(m, h, speedj_time_s=speedj_time_s, port_offset=port_offset)
-                  for m, h in zip(models, hosts, strict=True)]
-    except Exception:
-        if sim is not None:
-            sim.close()
-        raise
-    for r, q in zip(robots, q0, strict=True):
-        r.move_to(q)
-    members = [Member(a.name, r, controller_for(cell, m), a.T_world_base, f, o)
-               for a, r, m, f, o in zip(cell.arms, robots, models, cell.grasp.faces, offsets, strict=True)]
-    team = Team(members, cell.object.size)
-
-    def forces() -> list[float]:
-        return [max(0.0, -float(r.tcp_force()[:3] @ r.read_state().T_base_tcp[:3, 2])) for r in robots]
-
-    observe = sim.truth if sim is not None else None
-    return spec, sim, team, CarryRunner(team, params, forces, observe), phases
-
-
-def run_network(model: ArmModel | None, out_dir: Path, run: RunSpec | None,
-                hosts: tuple[str, ...] = ("127.0.0.2", "127.0.0.3"), *, speedj_hold: float = 0.0,
-                port_offset: int = 0, cell: Cell | None = None) -> dict:
-    """The carry of ``run`` (None: ``cell``'s own path) against simulated UR controllers over RTDE
-    (one shared world, one clock); with ``speedj_hold`` the controller-side speedj uses the
-    document's t instead of one period."""
-    if run is None:
-        if cell is None:
-            raise ConfigError("run_network needs a run or a cell")
-        cell = _overridden(cell, model, {})
-    else:
-        cell = run_cell(run, model, cell=cell)
-    _, sim, team, runner, phases = build_ur(cell, hosts, speedj_time_s=speedj_hold or None,
-                                               port_offset=port_offset)
-    names = [m.name for m in team.members]
-    models = [m.robot.model for m in team.members]
-    try:
-        wall = time.perf_counter()
-        log = runner.run(object_start(cell), phases)
-        wall = time.perf_counter() - wall
-        m = {"experiment": "dual-arm", "backend": "ur (simulated controllers over RTDE)",
-             "run": run.name if run else cell.name,
-             "cell": cell.summary(), "hosts": list(hosts), "speedj_t_s": speedj_hold or team.period,
-             "wall_time_s": wall,
-             "command_latency": {mb.name: mb.robot.command_latency_s() for mb in team.members},
-             **carry_metrics(log, names, models, runner.params, team.period)}
-    finally:
-        for mb in team.members:
-            mb.robot.close()
-        if sim is not None:
-            sim.close()
-    m["controller_overruns"] = sim.overruns if sim is not None else None
-    out_dir.mkdir(parents=True, exist_ok=True)
-    _figures(out_dir, log, names, f"{run.title if run else cell.name}, over RTDE")
-    write_metrics(out_dir, m)
-    return m
