@@ -3,7 +3,9 @@ looked up in the normal's quantiles), independent of its neighbours', new every 
 
 import numpy as np
 
+from coopkin.vision.camera import Intrinsics
 from coopkin.vision.kinect import NORMAL_QUANTILES, KinectNoise
+from coopkin.vision.render import incidence_angles
 
 
 def test_axial_draws_are_standard_normal_and_independent_between_pixels_and_frames():
@@ -92,3 +94,17 @@ def test_the_compiled_noise_is_bit_for_bit_its_model_written_out():
     ref = _reference(noise, depth, theta, key, 0.5, 4.5)
     assert 0.05 < np.isnan(out).mean() < 0.5  # dropouts, out of range and no return all occur
     np.testing.assert_array_equal(out, ref)
+
+
+def test_a_reused_scratch_gives_the_frame_a_new_one_gives():
+    rng = np.random.default_rng(12)
+    depth = rng.uniform(0.6, 3.0, (60, 80)).astype(np.float32)
+    depth[:5] = np.nan
+    K = Intrinsics.from_fov(80, 60)
+    theta = incidence_angles(depth, K)
+    dirty = np.full((62, 82), 7.0, np.float32)  # a border that is not NaN: the kernel resets it
+    np.testing.assert_array_equal(incidence_angles(depth, K, dirty), theta)
+    sigmas = np.full((2, 60, 80), 5.0, np.float32)
+    noise = KinectNoise()
+    np.testing.assert_array_equal(noise.apply(depth, theta, 0.5, 4.5, np.random.default_rng(4), sigmas),
+                                  noise.apply(depth, theta, 0.5, 4.5, np.random.default_rng(4)))

@@ -41,19 +41,23 @@ class KinectNoise:
         return self.lateral_px + self.lateral_angle * th / (HALF_PI - th)
 
     def apply(self, depth: np.ndarray, theta: np.ndarray, z_min: float, z_max: float,
-              rng: np.random.Generator) -> np.ndarray:
+              rng: np.random.Generator, scratch: np.ndarray | None = None) -> np.ndarray:
         """Noisy, quantized depth (NaN = no return) from the true depth and incidence angles; one
-        64-bit key drawn from ``rng`` seeds the frame's per-pixel draws."""
+        64-bit key drawn from ``rng`` seeds the frame's per-pixel draws. ``scratch``: a float32
+        (2, H, W) array the pixels' sigmas are kept in (default: one allocated here; reusing one
+        spares the memory's page faults of a new one every frame)."""
         if not self.enabled:
             out = depth.astype(np.float32).copy()
             out[~np.isfinite(out) | (out < z_min) | (out > z_max)] = np.nan
             return out
         key = rng.integers(0, 2**64, dtype=np.uint64)
-        return _apply_kernel(np.ascontiguousarray(depth, dtype=np.float32),
-                             np.ascontiguousarray(theta, dtype=np.float32), key, NORMAL_QUANTILES,
+        depth = np.ascontiguousarray(depth, dtype=np.float32)
+        if scratch is None or scratch.shape != (2, *depth.shape) or scratch.dtype != np.float32:
+            scratch = np.empty((2, *depth.shape), np.float32)
+        return _apply_kernel(depth, np.ascontiguousarray(theta, dtype=np.float32), key, NORMAL_QUANTILES,
                              self.a, self.b, self.z0,
                              self.c, self.lateral_px, self.lateral_angle, self.inv_depth_step,
-                             np.radians(self.max_incidence_deg), z_min, z_max)
+                             np.radians(self.max_incidence_deg), z_min, z_max, scratch[0], scratch[1])
 
 
 #: splitmix64's increment and finalizer constants (Steele, Lea & Flood 2014).
@@ -73,17 +77,16 @@ def _draw(key, n):  # pragma: no cover - compiled
 
 @njit(cache=True, parallel=True)
 def _apply_kernel(depth, theta, key, normal, a, b, z0, c, lat_px, lat_ang, step, max_inc, z_min,
-                  z_max):  # pragma: no cover - compiled
+                  z_max, ratio, sigma):  # pragma: no cover - compiled
     """Per pixel: lateral resampling, axial noise, 1/z quantization, dropouts (see KinectNoise);
     each pixel's three standard normal draws are ``normal`` at three 16-bit fields of its own
     draw of the generator keyed ``key``. In float32, in three passes over the rows (in parallel),
     so that the divisions and square roots of the first and the last run on whole vectors: each
     pixel's lateral and axial sigma (NaN: no return there), the resampled noisy depth, its
-    quantization and range."""
+    quantization and range. ``ratio`` and ``sigma`` (H, W) receive each pixel's th / (pi/2 - th)
+    (th capped at 89 deg) and its axial sigma [m] (NaN beyond max_inc)."""
     h, w = depth.shape
     f32 = np.float32
-    ratio = np.empty((h, w), dtype=np.float32)  # th / (pi/2 - th), th capped at 89 deg
-    sigma = np.empty((h, w), dtype=np.float32)  # the axial sigma [m]; NaN beyond max_inc
     cap, half_pi, max_th = f32(np.radians(89.0)), f32(HALF_PI), f32(max_inc)
     a, b, z0, c = f32(a), f32(b), f32(z0), f32(c)
     nan = f32(np.nan)

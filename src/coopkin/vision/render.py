@@ -290,12 +290,17 @@ def _ids_from_colours(rgb, lut):  # pragma: no cover - compiled
     return out
 
 
-def incidence_angles(depth: np.ndarray, K: Intrinsics) -> np.ndarray:
+def incidence_angles(depth: np.ndarray, K: Intrinsics, scratch: np.ndarray | None = None) -> np.ndarray:
     """Angle [rad] between each pixel's ray and the surface normal there, float32 (H, W) (NaN where
     there is no depth). The normal is the cross product of the back-projected point's differences
     to its neighbours along the row and the column, each taken on the side with the smaller depth
-    step, so a surface keeps its own normal up to its silhouette."""
-    return _incidence(np.ascontiguousarray(depth, dtype=np.float32), K.fx, K.fy, K.cx, K.cy)
+    step, so a surface keeps its own normal up to its silhouette. ``scratch``: a float32
+    (H + 2, W + 2) array for the padded image (default: one allocated here)."""
+    depth = np.ascontiguousarray(depth, dtype=np.float32)
+    h, w = depth.shape
+    if scratch is None or scratch.shape != (h + 2, w + 2) or scratch.dtype != np.float32:
+        scratch = np.empty((h + 2, w + 2), np.float32)
+    return _incidence(depth, K.fx, K.fy, K.cx, K.cy, scratch)
 
 
 #: arccos on [0, 1] as sqrt(1 - x) times this polynomial in x (Abramowitz & Stegun 4.4.46,
@@ -324,14 +329,17 @@ def _nearer_step(z, before, after):  # pragma: no cover - compiled
 
 
 @njit(cache=True, parallel=True, fastmath={"contract", "arcp", "afn"})
-def _incidence(depth, fx, fy, cx, cy):  # pragma: no cover - compiled
+def _incidence(depth, fx, fy, cx, cy, pad):  # pragma: no cover - compiled
     """In float32 (within 1e-5 rad of float64; NaNs kept: no fast-math on them), on the image
-    padded by a NaN border (no neighbour there)."""
+    padded by a NaN border (no neighbour there), in ``pad`` (H + 2, W + 2)."""
     h, w = depth.shape
     f32 = np.float32
     nan, one = f32(np.nan), f32(1.0)
     ifx, ify = f32(1.0 / fx), f32(1.0 / fy)
-    pad = np.full((h + 2, w + 2), nan, np.float32)
+    pad[0, :] = nan
+    pad[-1, :] = nan
+    pad[:, 0] = nan
+    pad[:, -1] = nan
     pad[1:-1, 1:-1] = depth
     out = np.empty((h, w), np.float32)
     for i in prange(h):

@@ -25,12 +25,17 @@ class SimDepthCamera:
         self.rate_hz = float(rate_hz)
         self.T_world_camera = np.asarray(T_world_camera, dtype=float)
         self.renderer = DepthRenderer(mj_model, self.K)
+        # kept between whole frames: the padded image of the incidence angles, the noise's sigmas
+        self._pad = np.empty((self.K.height + 2, self.K.width + 2), np.float32)
+        self._sigmas = np.empty((2, self.K.height, self.K.width), np.float32)
 
     def true_depth(self, window: Window | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free depth [m] (NaN where no geom is seen) and incidence angle [rad] per pixel, of
         the whole image or of ``window``."""
         depth = self.renderer.depth(self.data, self.T_world_camera, window=window)
-        return depth, incidence_angles(depth, self.K if window is None else window.intrinsics(self.K))
+        if window is None:
+            return depth, incidence_angles(depth, self.K, self._pad)
+        return depth, incidence_angles(depth, window.intrinsics(self.K))
 
     def geom_ids(self, geomgroup: np.ndarray | None = None) -> np.ndarray:
         """Id of the geom each pixel sees first (-1 for none), shape (H, W); ``geomgroup``
@@ -42,7 +47,8 @@ class SimDepthCamera:
         only that part of the image is simulated (the rest is NaN: no return), for a consumer that
         reads nothing else."""
         depth, theta = self.true_depth(window)
-        noisy = self.noise.apply(depth, theta, self.K.z_min, self.K.z_max, self.rng)
+        noisy = self.noise.apply(depth, theta, self.K.z_min, self.K.z_max, self.rng,
+                                 self._sigmas if window is None else None)
         if window is not None:
             whole = np.full((self.K.height, self.K.width), np.nan, np.float32)
             whole[window.slices] = noisy
