@@ -4,19 +4,19 @@ import numpy as np
 
 from coopkin.spatial import make_transform, rot_x, rot_z
 from coopkin.vision.camera import Intrinsics
-from coopkin.vision.discriminate import pose_z
+from coopkin.vision.discriminate import pose_z, shape_z
 from coopkin.vision.kinect import KinectNoise
-from coopkin.vision.model import l_block_model
+from coopkin.vision.model import box_model, l_block_model
 from coopkin.vision.scenes import judge, render, sample_scene
 from coopkin.vision.verified import VerifiedLocalizer
-from coopkin.vision.verify import ModelRenderer, VerifyParams
+from coopkin.vision.verify import ModelRenderer, VerifyParams, lookalikes
 
 K = Intrinsics.from_fov(320, 240)
 
 
-def _scene(T: np.ndarray, renderer: ModelRenderer, seed: int) -> np.ndarray:
+def _scene(T: np.ndarray, renderer: ModelRenderer, seed: int, K: Intrinsics = K) -> np.ndarray:
     """Depth of the model at T in front of a wall 0.5 m behind it, with the noise model's axial
-    noise and quantization."""
+    noise and quantization, seen with intrinsics ``K``."""
     rows, cols = slice(0, K.height), slice(0, K.width)
     r = renderer.render(T, K, rows, cols)
     depth = np.where(np.isfinite(r), r, T[2, 3] + 0.5)
@@ -53,3 +53,21 @@ def test_the_l_blocks_half_turn_no_longer_makes_a_far_scene_ambiguous():
     assert judge(scene, res.status, res.T_camera_object, model.symmetries)["right"], res.status
     same = [r for r in res.rivals if r.same]
     assert same and same[0].z > 10.0
+
+
+def test_a_box_40_mm_longer_is_told_from_the_model_far_away_and_the_model_is_not():
+    # 2.3 m away at 640 x 480, the long side in view: the look-alike's far end shows 40 mm beyond
+    # the model's (9 px; the look-alike 20 mm longer explains half of it). Measured: 9.3 and -9.2.
+    params = VerifyParams(noise=KinectNoise())
+    model = box_model([0.16, 0.08, 0.06])
+    longer = ModelRenderer(box_model([0.20, 0.08, 0.06]), params)
+    renderer = ModelRenderer(model, params)
+    variants = lookalikes(model, 0.02, params)
+    T = make_transform(rot_x(np.radians(-120)) @ rot_z(np.radians(30)), [0.0, 0.0, 2.3])
+    T_model = T @ make_transform(np.eye(3), [0.02, 0.0, 0.0])  # anchored at the look-alike's end
+    wide = Intrinsics.from_fov(640, 480)
+    for seed in range(3):
+        z_other = shape_z(renderer, variants, _scene(T, longer, seed, wide), wide, T_model)
+        z_self = shape_z(renderer, variants, _scene(T, renderer, seed, wide), wide, T)
+        assert z_other > 6.0 and z_self < 0.0, (seed, z_other, z_self)
+    assert shape_z(renderer, [], _scene(T, renderer, 0, wide), wide, T) == 0.0

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .camera import Intrinsics
-from .discriminate import pose_z
+from .discriminate import pose_z, shape_z
 from .model import ObjectModel, rotation_error_deg
 from .verified_params import VerifiedParams
 from .verify import ModelRenderer, Verdict, lookalikes, segment_explained, verify
@@ -171,9 +171,12 @@ class Decider:
                 for r in self.lookalikes)
 
     def lookalike_z(self, h: Hypothesis, depth: np.ndarray, K: Intrinsics, plane: np.ndarray | None) -> float:
-        """How decisively (:func:`paired_z`, the largest over the look-alikes) a look-alike 20 mm off
-        in one dimension explains ``h``'s place better than the model (negative: none does)."""
-        return max(paired_z(w, h.verdict) for w in self._lookalike_verdicts(h, depth, K, plane))
+        """How decisively a look-alike 20 mm off in one dimension explains ``h``'s place better than
+        the model (:func:`coopkin.vision.discriminate.shape_z` on ``shape_rays`` pixels: the depth
+        residuals where their renders differ; negative: none does). Far away a 20 mm longer face
+        lies inside the agreement tolerance, so counting agreeing pixels could not tell."""
+        return shape_z(self.renderer, self.lookalikes, depth, K, h.T_camera_object, plane, h.segment,
+                       self.params.shape_rays)
 
     def apart(self, a: Hypothesis, b: Hypothesis) -> bool:
         """Whether two hypotheses are more than half the model's diagonal apart: not two poses of one

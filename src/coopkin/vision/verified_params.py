@@ -58,6 +58,9 @@ class VerifiedParams:
     far_m: float = 1e9
     other_object_z: float = 1e9
     paired_rays: int = 20000
+    #: Pixels compared by the look-alike residual test of a rival elsewhere and of the best
+    #: (:meth:`coopkin.vision.decide.Decider.lookalike_z`).
+    shape_rays: int = 5000
     lookalike_step: float = 0.02
     lookalike_margin: float = 0.01
     lookalike_z: float = 3.0
