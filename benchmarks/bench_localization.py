@@ -6,7 +6,8 @@ rates, times on one core, and the threshold calibration on held-out seeds.
     python benchmarks/bench_localization.py --trials 60 --legacy         # today's FPFH localizer
     python benchmarks/bench_localization.py --trials 300 --no-pose       # without T_world_camera
     python benchmarks/bench_localization.py --rescore c1.json c2.json --calibrate --out cal.json
-    # (the joint grid; min_shown is swept alone with the --thresholds or default others)
+    # (the joint grid; min_shown and other_object_z are swept alone with the --thresholds or
+    # default others)
     python benchmarks/bench_localization.py --rescore r1.json r2.json --thresholds cal.json --table
     python benchmarks/bench_localization.py --timing --trials 25 --seed0 100 --cpu 1  # localize alone
     python benchmarks/bench_localization.py --seeds 35,68,136,254 --out some.json  # these seeds only
@@ -39,6 +40,8 @@ Z_GRID = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 1e9)
 FAR_GRID = (1.0, 1.5, 2.0, 1e9)
 #: Candidate look-alike evidence that makes a close rival elsewhere another object (1e9: never).
 OTHER_GRID = (0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 1e9)
+#: Candidate look-alike evidence calibrated alone, strictest first (ties: fewer rivals dismissed).
+OTHER_ALONE_GRID = (1e9, 20.0, 15.0, 12.0, 10.0, 9.0, 8.0, 7.0, 6.0, 5.0, 4.0, 3.0)
 #: Candidate fractions of the best's pixels a rival elsewhere must show to count (0: all count).
 SHOWN_GRID = (0.0, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6)
 
@@ -156,19 +159,20 @@ def redecide(r: dict, p: VerifiedParams) -> dict:
             "false_ok": ok and not (r["best_close"] and not amb)}
 
 
-def calibrate_shown(recs: list[dict], p: VerifiedParams, budget: float = 0.005) -> dict:
-    """``min_shown`` alone, the other thresholds as ``p``: the most right answers on the calibration
-    trials among the settings whose false ok stay within ``budget`` (when none do, the fewest
-    false ok), ties towards the smaller fraction (fewer rivals dismissed)."""
+def calibrate_alone(recs: list[dict], p: VerifiedParams, name: str, grid: tuple[float, ...],
+                    budget: float = 0.005) -> dict:
+    """One threshold ``name`` alone, the others as ``p``: the most right answers on the calibration
+    trials among the ``grid``'s settings whose false ok stay within ``budget`` (when none do, the
+    fewest false ok), ties towards the first in ``grid`` (the setting that dismisses fewer rivals)."""
     allowed = int(np.floor(budget * len(recs) + 1e-9))
     best = None
-    for m in SHOWN_GRID:
-        q = replace(p, min_shown=m)
+    for m in grid:
+        q = replace(p, **{name: m})
         again = [redecide(r, q) for r in recs]
         right, false_ok = sum(x["right"] for x in again), sum(x["false_ok"] for x in again)
         key = (-max(false_ok - allowed, 0), right, -false_ok)
         if best is None or key > best[0]:
-            best = (key, {"min_shown": m, "right": right / len(recs), "false_ok": false_ok / len(recs)})
+            best = (key, {name: m, "right": right / len(recs), "false_ok": false_ok / len(recs)})
     return best[1]
 
 
@@ -251,7 +255,8 @@ def rescore(a: argparse.Namespace) -> None:
         if any(r["seed"] < CALIBRATION_SEED0 for r in recs):
             sys.exit("bench_localization: --calibrate with --rescore takes calibration seeds only")
         out["calibration"] = calibrate(recs)
-        out["calibration_min_shown"] = calibrate_shown(recs, p)
+        out["calibration_min_shown"] = calibrate_alone(recs, p, "min_shown", SHOWN_GRID)
+        out["calibration_other_object_z"] = calibrate_alone(recs, p, "other_object_z", OTHER_ALONE_GRID)
     a.out.write_text(json.dumps(out, indent=1))
     if a.figure:
         figure(recs, a.figure, p)

@@ -131,3 +131,29 @@ def test_lookalikes_are_verified_at_the_stride_of_the_hypothesis_they_challenge(
     for stride, strides, is_lookalike in seen:
         assert set(strides) == {stride}
         assert not is_lookalike
+
+
+def test_a_lookalike_whose_longer_side_shows_in_the_residuals_leaves_the_answer_ok():
+    # Seed 10071 (calibration): a look-alike elsewhere fits at 0.991 against the object's 1.000 and
+    # the paired counts cannot tell it from a twin; the depth residuals prefer a model 20 mm off in
+    # one dimension there by z 10.2 (bench_localization.py --seeds records of this rule), so it is
+    # another object. With the look-alike rule off the answer was ambiguous.
+    scene = sample_scene(10071)
+    assert scene.expected == "ok" and not scene.twin
+    frame, model = render(scene), scene.model()
+    res = VerifiedLocalizer(model).localize(frame)
+    assert res.status == "ok" and judge(scene, res.status, res.T_camera_object, model.symmetries)["right"]
+    elsewhere = [r for r in res.rivals if not r.same]
+    p = VerifiedParams()
+    assert elsewhere and elsewhere[0].score >= res.score - p.ambiguity_margin
+    assert elsewhere[0].other_z >= p.other_object_z and elsewhere[0].shown >= p.min_shown
+    off = VerifiedLocalizer(model, replace(p, other_object_z=1e9)).localize(frame)
+    assert off.status == "ambiguous"
+
+
+def test_a_rival_elsewhere_that_a_lookalike_explains_is_another_object():
+    p = replace(VerifiedParams(), ok_score=0.9, ambiguity_margin=0.02, other_object_z=5.0)
+    assert decide(1.0, 0.9, 0.99, p, 0.0, False, 0.0, rival_other_z=4.9) == "ambiguous"
+    assert decide(1.0, 0.9, 0.99, p, 0.0, False, 0.0, rival_other_z=5.0) == "ok"
+    # Another pose of the same object is not another object, whatever a look-alike explains.
+    assert decide(1.0, 0.9, 0.99, p, 0.0, True, 0.0, rival_other_z=9.0) == "ambiguous"

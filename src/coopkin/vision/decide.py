@@ -41,8 +41,9 @@ class Rival(NamedTuple):
     """A distinct rival of the best hypothesis: its score, whether it is another pose of the same
     object (:meth:`Decider.apart`), the paired and rate evidence against it
     (:func:`paired_z`, :func:`rate_z`; for another pose of the same object ``z`` is
-    :func:`coopkin.vision.discriminate.pose_z`), for a rival elsewhere how much more decisively a
-    look-alike explains its place than the best's (:meth:`Decider.lookalike_z`), the pixels it shows
+    :func:`coopkin.vision.discriminate.pose_z`), for a rival elsewhere how decisively a look-alike
+    explains its place beyond what one explains at the best's (:meth:`Decider.lookalike_z` there,
+    less the best's when positive: two places that a look-alike fits tell nothing), the pixels it shows
     (:attr:`Verdict.shown`) per pixel the best's pose covers, and itself."""
 
     score: float
@@ -111,10 +112,11 @@ def decide(score: float, coverage: float, rival: float, params: VerifiedParams, 
     be a twin seen with more or fewer pixels (:func:`rate_z` against ``decisive_z_elsewhere``).
     Beyond ``far_m`` the margin and both bounds grow in proportion to the best's depth ``depth_m``
     [m] (the noise grows faster than the pixels shrink: a far difference is less certain). A rival
-    elsewhere that a look-alike explains better than the best by ``other_object_z`` (``rival_other_z``)
-    is another object, not a twin: it does not make the answer ambiguous; nor does one that shows
-    fewer than ``min_shown`` pixels per pixel of the best's pose (``rival_shown``): no camera tells
-    what it is, and so little of it is no equal candidate."""
+    elsewhere that a look-alike explains by ``other_object_z`` more decisively than the model
+    (``rival_other_z``: :attr:`Rival.other_z`) is another object, not a twin: it does not make the
+    answer ambiguous; nor does one that shows fewer than ``min_shown`` pixels per pixel of the
+    best's pose (``rival_shown``): no camera tells what it is, and so little of it is no equal
+    candidate."""
     if score < params.ok_score or coverage < params.min_coverage:
         return "object not found"
     far = max(1.0, depth_m / params.far_m)
@@ -288,7 +290,7 @@ class Decider:
         another pose of the same object the depth residuals where the two differ
         (:func:`coopkin.vision.discriminate.pose_z`: the L block's half turn differs by 20 mm, inside
         the agreement tolerance far away), for a rival elsewhere the paired evidence and the
-        look-alikes' evidence at both places, and the pixels it shows."""
+        look-alikes' evidence at both places (:attr:`Rival.other_z`), and the pixels it shows."""
         v = verify(self.renderer, depth, K, h.T_camera_object, plane, self.params.paired_rays, h.segment)
         other = 0.0
         if same:
@@ -296,6 +298,6 @@ class Decider:
                        best.segment | h.segment, self.params.paired_rays)
         else:
             z = paired_z(dense, v)
-            other = self.lookalike_z(h, depth, K, plane) - self.lookalike_z(best, depth, K, plane)
+            other = self.lookalike_z(h, depth, K, plane) - max(0.0, self.lookalike_z(best, depth, K, plane))
         shown = v.shown / max(dense.rendered * dense.stride**2, 1)
         return Rival(h.verdict.score, same, z, rate_z(dense, v), other, shown, h)

@@ -48,7 +48,7 @@ class VerifiedParams:
     resting: bool = True
     #: Calibrated on seeds 10000-10099 (benchmarks/bench_localization.py --rescore ... --calibrate):
     #: the most right answers (91 %) at the fewest false ok (1, a twin whose own pose was not found;
-    #: no setting avoids it); no floor, and a rival elsewhere never overrules (1e9).
+    #: no setting avoids it); no floor, and the rate test never overrules a rival elsewhere (1e9).
     ok_score: float = 0.965
     min_coverage: float = 0.2
     ambiguity_margin: float = 0.05
@@ -56,7 +56,11 @@ class VerifiedParams:
     decisive_z: float = 6.0
     decisive_z_elsewhere: float = 1e9
     far_m: float = 1e9
-    other_object_z: float = 1e9
+    #: Calibrated alone on seeds 10000-10199, the other thresholds as here (bench_localization.py
+    #: --rescore ... --calibrate, calibration_other_object_z): 4.0-5.0 give 180 right / 2 false ok
+    #: there (off: 176 / 2, the same two), 3.5 and below 180 / 3 (a twin at 3.7, seed 10183); the
+    #: strictest of the best is kept.
+    other_object_z: float = 5.0
     paired_rays: int = 20000
     #: Pixels compared by the look-alike residual test of a rival elsewhere and of the best
     #: (:meth:`coopkin.vision.decide.Decider.lookalike_z`).
