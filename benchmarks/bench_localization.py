@@ -67,6 +67,7 @@ def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
                rival_same=res.rival_same, rival_rate_z=res.rival_rate_z, best_close=bool(close),
                explained=res.best.explained if res.best else 0.0, depth_m=res.depth_m,
                rival_other_z=res.rival_other_z, rivals=[list(r[:6]) for r in res.rivals],
+               yaw_sigma_deg=res.yaw_sigma_deg,
                hypotheses=hypotheses(scene, loc, res))
     return rec
 
@@ -153,7 +154,8 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
 def redecide(r: dict, p: VerifiedParams) -> dict:
     """A recorded trial's status decided again with the thresholds ``p``, and whether it is right
     or a false ok."""
-    status = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p, r["depth_m"])[0]
+    status = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p, r["depth_m"],
+                           r.get("yaw_sigma_deg", 0.0))[0]
     ok, amb = status == "ok", r["expected"] == "ambiguous"
     return {"status": status, "right": (status == "ambiguous") if amb else (ok and r["best_close"]),
             "false_ok": ok and not (r["best_close"] and not amb)}

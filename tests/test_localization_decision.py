@@ -6,7 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from coopkin.vision.decide import Decider, decide
+from coopkin.vision.decide import Decider, decide, decide_rivals
 from coopkin.vision.scenes import judge, render, sample_scene
 from coopkin.vision.verified import VerifiedLocalizer
 from coopkin.vision.verified_params import VerifiedParams
@@ -157,3 +157,11 @@ def test_a_rival_elsewhere_that_a_lookalike_explains_is_another_object():
     assert decide(1.0, 0.9, 0.99, p, 0.0, False, 0.0, rival_other_z=5.0) == "ok"
     # Another pose of the same object is not another object, whatever a look-alike explains.
     assert decide(1.0, 0.9, 0.99, p, 0.0, True, 0.0, rival_other_z=9.0) == "ambiguous"
+
+
+def test_a_best_whose_yaw_the_data_do_not_fix_is_too_uncertain_to_be_ok():
+    p = replace(VerifiedParams(), ok_score=0.9, max_yaw_sigma_deg=1.0)
+    assert decide(1.0, 0.9, 0.0, p, yaw_sigma_deg=0.5) == "ok"
+    assert decide(1.0, 0.9, 0.0, p, yaw_sigma_deg=1.5) == "ambiguous"
+    assert decide(0.8, 0.9, 0.0, p, yaw_sigma_deg=1.5) == "object not found"
+    assert decide_rivals(1.0, 0.9, [], p, yaw_sigma_deg=float("inf")) == ("ambiguous", None)

@@ -20,6 +20,7 @@ import numpy as np
 from .camera import Intrinsics
 from .discriminate import pose_z, shape_z
 from .model import ObjectModel, rotation_error_deg
+from .uncertainty import yaw_sigma_deg
 from .verified_params import VerifiedParams
 from .verify import ModelRenderer, Verdict, lookalikes, segment_explained, verify
 
@@ -64,7 +65,8 @@ class Verified(NamedTuple):
     elsewhere, the rate test against it (:func:`rate_z`), every hypothesis (best score first) and
     the depth of the best's centre [m], the rival's :attr:`Rival.other_z`, and every rival (the
     best distinct pose of the same object, the best one elsewhere); the rival reported is the one
-    that made the answer ambiguous, else the best-scored."""
+    that made the answer ambiguous, else the best-scored; and the best's expected yaw error
+    (:func:`coopkin.vision.uncertainty.yaw_sigma_deg`) [deg]."""
 
     status: str
     T_camera_object: np.ndarray | None
@@ -82,6 +84,7 @@ class Verified(NamedTuple):
     depth_m: float = 0.0
     rival_other_z: float = 0.0
     rivals: tuple[Rival, ...] = ()
+    yaw_sigma_deg: float = 0.0
 
 
 def paired_z(best: Verdict, rival: Verdict) -> float:
@@ -105,7 +108,7 @@ def rate_z(best: Verdict, rival: Verdict) -> float:
 
 def decide(score: float, coverage: float, rival: float, params: VerifiedParams, rival_z: float = 0.0,
            rival_same: bool = False, rival_rate_z: float = 0.0, depth_m: float = 0.0,
-           rival_other_z: float = 0.0, rival_shown: float = 1.0) -> str:
+           rival_other_z: float = 0.0, rival_shown: float = 1.0, yaw_sigma_deg: float = 0.0) -> str:
     """Status of the best hypothesis given its score, visible coverage, best distinct rival's score,
     how decisively the data prefer the best to that rival and whether the rival is another pose
     of the same object (:func:`paired_z` against ``decisive_z``) or an object elsewhere, which may
@@ -116,9 +119,12 @@ def decide(score: float, coverage: float, rival: float, params: VerifiedParams, 
     (``rival_other_z``: :attr:`Rival.other_z`) is another object, not a twin: it does not make the
     answer ambiguous; nor does one that shows fewer than ``min_shown`` pixels per pixel of the
     best's pose (``rival_shown``): no camera tells what it is, and so little of it is no equal
-    candidate."""
+    candidate. A best whose yaw the data fix to no better than ``max_yaw_sigma_deg`` (one standard
+    deviation, ``yaw_sigma_deg``) is too uncertain to be ok: ambiguous."""
     if score < params.ok_score or coverage < params.min_coverage:
         return "object not found"
+    if yaw_sigma_deg > params.max_yaw_sigma_deg:
+        return "ambiguous"
     far = max(1.0, depth_m / params.far_m)
     close = rival >= score - far * params.ambiguity_margin or rival >= params.rival_floor
     z, bound = (rival_z, params.decisive_z) if rival_same else (rival_rate_z, params.decisive_z_elsewhere)
@@ -131,14 +137,17 @@ def decide(score: float, coverage: float, rival: float, params: VerifiedParams, 
 
 
 def decide_rivals(score: float, coverage: float, rivals: Sequence[Rival], params: VerifiedParams,
-                  depth_m: float = 0.0) -> tuple[str, Rival | None]:
+                  depth_m: float = 0.0, yaw_sigma_deg: float = 0.0) -> tuple[str, Rival | None]:
     """:func:`decide` against every rival: ambiguous when any one is close and not decisively
-    beaten (that rival is returned with the status)."""
+    beaten (that rival is returned with the status), or when the yaw is too uncertain."""
+    alone = decide(score, coverage, 0.0, params, yaw_sigma_deg=yaw_sigma_deg)
+    if alone != "ok":
+        return alone, None
     for r in rivals:
         status = decide(score, coverage, r.score, params, r.z, r.same, r.rate_z, depth_m, r.other_z, r.shown)
         if status != "ok":
             return status, r if status == "ambiguous" else None
-    return decide(score, coverage, 0.0, params, depth_m=depth_m), None
+    return "ok", None
 
 
 class Decider:
@@ -277,12 +286,13 @@ class Decider:
         dense = verify(self.renderer, depth, K, T, plane, p.paired_rays, best.segment) if rivals else None
         out = [self._rival(best, dense, h, same, depth, K, plane) for same, h in sorted(rivals.items())]
         s, cov = best.verdict.score, best.verdict.coverage
-        status, top = decide_rivals(s, cov, out, p, depth_m)
+        yaw = yaw_sigma_deg(self.renderer, depth, K, T, plane, best.segment) if plane is not None else 0.0
+        status, top = decide_rivals(s, cov, out, p, depth_m, yaw)
         pose = T if status == "ok" else None
         # The rival reported: the one that made the answer ambiguous, else the best-scored.
         top = top or max(out, key=lambda x: x.score, default=Rival(0.0, False))
         return Verified(status, pose, s, cov, top.score, elapsed, len(hyps), plane, best, top.z, top.same,
-                        top.rate_z, tuple(hyps), depth_m, top.other_z, tuple(out))
+                        top.rate_z, tuple(hyps), depth_m, top.other_z, tuple(out), yaw)
 
     def _rival(self, best: Hypothesis, dense: Verdict, h: Hypothesis, same: bool, depth: np.ndarray,
                K: Intrinsics, plane: np.ndarray | None) -> Rival:

@@ -88,7 +88,7 @@ class _Measured:
         incidence cosine on the grid): positive when the data prefer ``a``."""
         (ra, ca), (rb, cb) = a, b
         fa, fb = np.isfinite(ra), np.isfinite(rb)
-        sa, sb = _sigma(self.renderer, ra, ca), _sigma(self.renderer, rb, cb)
+        sa, sb = noise_sigma(self.renderer, ra, ca), noise_sigma(self.renderer, rb, cb)
         gap = np.abs(np.where(fa, ra, 0.0) - np.where(fb, rb, 0.0))
         differ = (fa != fb) | (fa & fb & (gap > 0.5 * np.minimum(sa, sb)))
         sel = differ & np.isfinite(self.m)
@@ -102,7 +102,7 @@ class _Measured:
         return float(d.sum() / np.sqrt((d**2).sum() + 1.0))
 
 
-def _sigma(renderer: ModelRenderer, r: np.ndarray, cos: np.ndarray) -> np.ndarray:
+def noise_sigma(renderer: ModelRenderer, r: np.ndarray, cos: np.ndarray) -> np.ndarray:
     """The noise model's standard deviation [m] of a return at the rendered depth ``r`` and
     incidence cosine ``cos``: axial noise and the 1/z quantization's (step / sqrt(12)); 1 where
     nothing is rendered."""

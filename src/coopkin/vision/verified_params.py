@@ -85,6 +85,9 @@ class VerifiedParams:
     #: (off: 173 / 2), 0.45 and up 178 / 3 (a look-alike no camera tells apart, showing 0.42, seed
     #: 10075); the smallest of the best is kept.
     min_shown: float = 0.3
+    #: The best's yaw standard deviation [deg] (coopkin.vision.uncertainty) beyond which it is too
+    #: uncertain to be ok (1e9: never).
+    max_yaw_sigma_deg: float = 1e9
     distinct_mm: float = 10.0
     distinct_deg: float = 5.0
     verify: VerifyParams = field(default_factory=lambda: VerifyParams(grazing_deg=75.0))
