@@ -6,8 +6,8 @@ rates, times on one core, and the threshold calibration on held-out seeds.
     python benchmarks/bench_localization.py --trials 60 --legacy         # today's FPFH localizer
     python benchmarks/bench_localization.py --trials 300 --no-pose       # without T_world_camera
     python benchmarks/bench_localization.py --rescore c1.json c2.json --calibrate --out cal.json
-    # (the joint grid; min_shown and other_object_z are swept alone with the --thresholds or
-    # default others)
+    # (the joint grid; min_shown, other_object_z and max_yaw_sigma_deg are swept alone with the
+    # --thresholds or default others)
     python benchmarks/bench_localization.py --rescore r1.json r2.json --thresholds cal.json --table
     python benchmarks/bench_localization.py --timing --trials 25 --seed0 100 --cpu 1  # localize alone
     python benchmarks/bench_localization.py --seeds 35,68,136,254 --out some.json  # these seeds only
@@ -42,6 +42,8 @@ FAR_GRID = (1.0, 1.5, 2.0, 1e9)
 OTHER_GRID = (0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 1e9)
 #: Candidate look-alike evidence calibrated alone, strictest first (ties: fewer rivals dismissed).
 OTHER_ALONE_GRID = (1e9, 20.0, 15.0, 12.0, 10.0, 9.0, 8.0, 7.0, 6.0, 5.0, 4.0, 3.0)
+#: Candidate bounds of the best's yaw standard deviation [deg], loosest first (1e9: never too uncertain).
+YAW_GRID = (1e9, 3.0, 2.0, 1.5, 1.2, 1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.45, 0.4, 0.35, 0.3)
 #: Candidate fractions of the best's pixels a rival elsewhere must show to count (0: all count).
 SHOWN_GRID = (0.0, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6)
 
@@ -248,7 +250,7 @@ def rescore(a: argparse.Namespace) -> None:
     recs = [by_seed[s] for s in sorted(by_seed)]
     cal = json.loads(a.thresholds.read_text())["calibration"] if a.thresholds else {}
     keys = ("ok_score", "ambiguity_margin", "min_coverage", "rival_floor", "decisive_z",
-            "decisive_z_elsewhere", "far_m", "other_object_z", "min_shown")
+            "decisive_z_elsewhere", "far_m", "other_object_z", "min_shown", "max_yaw_sigma_deg")
     p = replace(VerifiedParams(), **{k: cal[k] for k in keys if k in cal})
     for r in recs:
         r.update(redecide(r, p))
@@ -259,6 +261,7 @@ def rescore(a: argparse.Namespace) -> None:
         out["calibration"] = calibrate(recs)
         out["calibration_min_shown"] = calibrate_alone(recs, p, "min_shown", SHOWN_GRID)
         out["calibration_other_object_z"] = calibrate_alone(recs, p, "other_object_z", OTHER_ALONE_GRID)
+        out["calibration_max_yaw_sigma_deg"] = calibrate_alone(recs, p, "max_yaw_sigma_deg", YAW_GRID)
     a.out.write_text(json.dumps(out, indent=1))
     if a.figure:
         figure(recs, a.figure, p)
