@@ -59,7 +59,8 @@ class VerifiedParams:
     #: Calibrated alone on seeds 10000-10199, the other thresholds as here (bench_localization.py
     #: --rescore ... --calibrate, calibration_other_object_z): 4.0-5.0 give 180 right / 2 false ok
     #: there (off: 176 / 2, the same two), 3.5 and below 180 / 3 (a twin at 3.7, seed 10183); the
-    #: strictest of the best is kept.
+    #: strictest of the best is kept. On seeds 10000-10399 (trials at 02ec1a8): 357 right of 400
+    #: (off: 353), 4.5 one more false ok (10231).
     other_object_z: float = 5.0
     paired_rays: int = 20000
     #: Pixels compared by the look-alike residual test of a rival elsewhere and of the best
@@ -86,7 +87,8 @@ class VerifiedParams:
     #: 10075); the smallest of the best is kept.
     min_shown: float = 0.3
     #: The best's yaw standard deviation [deg] (coopkin.vision.uncertainty) beyond which it is too
-    #: uncertain to be ok (1e9: never).
+    #: uncertain to be ok (1e9: never). Calibrated alone on seeds 10000-10399 (trials at 02ec1a8):
+    #: no bound removes a false ok there (right answers reach 0.70 deg), 0.6 and below lose right ones.
     max_yaw_sigma_deg: float = 1e9
     distinct_mm: float = 10.0
     distinct_deg: float = 5.0
