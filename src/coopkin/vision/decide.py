@@ -18,8 +18,9 @@ from typing import NamedTuple
 import numpy as np
 
 from .camera import Intrinsics
-from .discriminate import pose_z
+from .discriminate import pose_z, shape_z
 from .model import ObjectModel, rotation_error_deg
+from .uncertainty import yaw_sigma_deg
 from .verified_params import VerifiedParams
 from .verify import ModelRenderer, Verdict, lookalikes, segment_explained, verify
 
@@ -41,8 +42,9 @@ class Rival(NamedTuple):
     """A distinct rival of the best hypothesis: its score, whether it is another pose of the same
     object (:meth:`Decider.apart`), the paired and rate evidence against it
     (:func:`paired_z`, :func:`rate_z`; for another pose of the same object ``z`` is
-    :func:`coopkin.vision.discriminate.pose_z`), for a rival elsewhere how much more decisively a
-    look-alike explains its place than the best's (:meth:`Decider.lookalike_z`), the pixels it shows
+    :func:`coopkin.vision.discriminate.pose_z`), for a rival elsewhere how decisively a look-alike
+    explains its place beyond what one explains at the best's (:meth:`Decider.lookalike_z` there,
+    less the best's when positive: two places that a look-alike fits tell nothing), the pixels it shows
     (:attr:`Verdict.shown`) per pixel the best's pose covers, and itself."""
 
     score: float
@@ -63,7 +65,8 @@ class Verified(NamedTuple):
     elsewhere, the rate test against it (:func:`rate_z`), every hypothesis (best score first) and
     the depth of the best's centre [m], the rival's :attr:`Rival.other_z`, and every rival (the
     best distinct pose of the same object, the best one elsewhere); the rival reported is the one
-    that made the answer ambiguous, else the best-scored."""
+    that made the answer ambiguous, else the best-scored; and the best's expected yaw error
+    (:func:`coopkin.vision.uncertainty.yaw_sigma_deg`) [deg]."""
 
     status: str
     T_camera_object: np.ndarray | None
@@ -81,6 +84,7 @@ class Verified(NamedTuple):
     depth_m: float = 0.0
     rival_other_z: float = 0.0
     rivals: tuple[Rival, ...] = ()
+    yaw_sigma_deg: float = 0.0
 
 
 def paired_z(best: Verdict, rival: Verdict) -> float:
@@ -104,19 +108,23 @@ def rate_z(best: Verdict, rival: Verdict) -> float:
 
 def decide(score: float, coverage: float, rival: float, params: VerifiedParams, rival_z: float = 0.0,
            rival_same: bool = False, rival_rate_z: float = 0.0, depth_m: float = 0.0,
-           rival_other_z: float = 0.0, rival_shown: float = 1.0) -> str:
+           rival_other_z: float = 0.0, rival_shown: float = 1.0, yaw_sigma_deg: float = 0.0) -> str:
     """Status of the best hypothesis given its score, visible coverage, best distinct rival's score,
     how decisively the data prefer the best to that rival and whether the rival is another pose
     of the same object (:func:`paired_z` against ``decisive_z``) or an object elsewhere, which may
     be a twin seen with more or fewer pixels (:func:`rate_z` against ``decisive_z_elsewhere``).
     Beyond ``far_m`` the margin and both bounds grow in proportion to the best's depth ``depth_m``
     [m] (the noise grows faster than the pixels shrink: a far difference is less certain). A rival
-    elsewhere that a look-alike explains better than the best by ``other_object_z`` (``rival_other_z``)
-    is another object, not a twin: it does not make the answer ambiguous; nor does one that shows
-    fewer than ``min_shown`` pixels per pixel of the best's pose (``rival_shown``): no camera tells
-    what it is, and so little of it is no equal candidate."""
+    elsewhere that a look-alike explains by ``other_object_z`` more decisively than the model
+    (``rival_other_z``: :attr:`Rival.other_z`) is another object, not a twin: it does not make the
+    answer ambiguous; nor does one that shows fewer than ``min_shown`` pixels per pixel of the
+    best's pose (``rival_shown``): no camera tells what it is, and so little of it is no equal
+    candidate. A best whose yaw the data fix to no better than ``max_yaw_sigma_deg`` (one standard
+    deviation, ``yaw_sigma_deg``) is too uncertain to be ok: ambiguous."""
     if score < params.ok_score or coverage < params.min_coverage:
         return "object not found"
+    if yaw_sigma_deg > params.max_yaw_sigma_deg:
+        return "ambiguous"
     far = max(1.0, depth_m / params.far_m)
     close = rival >= score - far * params.ambiguity_margin or rival >= params.rival_floor
     z, bound = (rival_z, params.decisive_z) if rival_same else (rival_rate_z, params.decisive_z_elsewhere)
@@ -129,14 +137,17 @@ def decide(score: float, coverage: float, rival: float, params: VerifiedParams, 
 
 
 def decide_rivals(score: float, coverage: float, rivals: Sequence[Rival], params: VerifiedParams,
-                  depth_m: float = 0.0) -> tuple[str, Rival | None]:
+                  depth_m: float = 0.0, yaw_sigma_deg: float = 0.0) -> tuple[str, Rival | None]:
     """:func:`decide` against every rival: ambiguous when any one is close and not decisively
-    beaten (that rival is returned with the status)."""
+    beaten (that rival is returned with the status), or when the yaw is too uncertain."""
+    alone = decide(score, coverage, 0.0, params, yaw_sigma_deg=yaw_sigma_deg)
+    if alone != "ok":
+        return alone, None
     for r in rivals:
         status = decide(score, coverage, r.score, params, r.z, r.same, r.rate_z, depth_m, r.other_z, r.shown)
         if status != "ok":
             return status, r if status == "ambiguous" else None
-    return decide(score, coverage, 0.0, params, depth_m=depth_m), None
+    return "ok", None
 
 
 class Decider:
@@ -171,9 +182,12 @@ class Decider:
                 for r in self.lookalikes)
 
     def lookalike_z(self, h: Hypothesis, depth: np.ndarray, K: Intrinsics, plane: np.ndarray | None) -> float:
-        """How decisively (:func:`paired_z`, the largest over the look-alikes) a look-alike 20 mm off
-        in one dimension explains ``h``'s place better than the model (negative: none does)."""
-        return max(paired_z(w, h.verdict) for w in self._lookalike_verdicts(h, depth, K, plane))
+        """How decisively a look-alike 20 mm off in one dimension explains ``h``'s place better than
+        the model (:func:`coopkin.vision.discriminate.shape_z` on ``shape_rays`` pixels: the depth
+        residuals where their renders differ; negative: none does). Far away a 20 mm longer face
+        lies inside the agreement tolerance, so counting agreeing pixels could not tell."""
+        return shape_z(self.renderer, self.lookalikes, depth, K, h.T_camera_object, plane, h.segment,
+                       self.params.shape_rays)
 
     def apart(self, a: Hypothesis, b: Hypothesis) -> bool:
         """Whether two hypotheses are more than half the model's diagonal apart: not two poses of one
@@ -272,12 +286,13 @@ class Decider:
         dense = verify(self.renderer, depth, K, T, plane, p.paired_rays, best.segment) if rivals else None
         out = [self._rival(best, dense, h, same, depth, K, plane) for same, h in sorted(rivals.items())]
         s, cov = best.verdict.score, best.verdict.coverage
-        status, top = decide_rivals(s, cov, out, p, depth_m)
+        yaw = yaw_sigma_deg(self.renderer, depth, K, T, plane, best.segment) if plane is not None else 0.0
+        status, top = decide_rivals(s, cov, out, p, depth_m, yaw)
         pose = T if status == "ok" else None
         # The rival reported: the one that made the answer ambiguous, else the best-scored.
         top = top or max(out, key=lambda x: x.score, default=Rival(0.0, False))
         return Verified(status, pose, s, cov, top.score, elapsed, len(hyps), plane, best, top.z, top.same,
-                        top.rate_z, tuple(hyps), depth_m, top.other_z, tuple(out))
+                        top.rate_z, tuple(hyps), depth_m, top.other_z, tuple(out), yaw)
 
     def _rival(self, best: Hypothesis, dense: Verdict, h: Hypothesis, same: bool, depth: np.ndarray,
                K: Intrinsics, plane: np.ndarray | None) -> Rival:
@@ -285,7 +300,7 @@ class Decider:
         another pose of the same object the depth residuals where the two differ
         (:func:`coopkin.vision.discriminate.pose_z`: the L block's half turn differs by 20 mm, inside
         the agreement tolerance far away), for a rival elsewhere the paired evidence and the
-        look-alikes' evidence at both places, and the pixels it shows."""
+        look-alikes' evidence at both places (:attr:`Rival.other_z`), and the pixels it shows."""
         v = verify(self.renderer, depth, K, h.T_camera_object, plane, self.params.paired_rays, h.segment)
         other = 0.0
         if same:
@@ -293,6 +308,6 @@ class Decider:
                        best.segment | h.segment, self.params.paired_rays)
         else:
             z = paired_z(dense, v)
-            other = self.lookalike_z(h, depth, K, plane) - self.lookalike_z(best, depth, K, plane)
+            other = self.lookalike_z(h, depth, K, plane) - max(0.0, self.lookalike_z(best, depth, K, plane))
         shown = v.shown / max(dense.rendered * dense.stride**2, 1)
         return Rival(h.verdict.score, same, z, rate_z(dense, v), other, shown, h)
