@@ -13,7 +13,8 @@ lowering once the support has taken the object (or lowers on slowly, up to ``pla
 it has) :mod:`coopkin.guards`. From the squeeze to the release each touching pad also turns about
 its contact face's centre until its sensed centre of pressure is near there, so that it sits flat
 on its face rather than on an edge (:mod:`coopkin.pad_alignment`); the pre-motion check follows the
-untilted reference, the tilt being bounded by ``max_tilt``."""
+untilted reference, the tilt being bounded by ``max_tilt``. The references and their pre-motion
+check are :mod:`coopkin.carry_refs`."""
 
 from __future__ import annotations
 
@@ -27,16 +28,15 @@ from . import _period_kernel as kernel
 from ._periods_kernel import TOUCHDOWN
 from .carry_log import CarryLog
 from .carry_loop import compiled_period
-from .errors import CoopkinError, SafetyStop, UnreachableError
+from .carry_refs import PhaseSamples, ramp, still
+from .errors import CoopkinError, SafetyStop
 from .grasp import GraspError, GraspParams
 from .guards import TouchdownDetector, carried_load, touching
-from .kinematics.inverse import ik_ur_all
 from .pad_alignment import PadAlignment
 from .spatial import make_transform
 from .squeeze import SqueezeController
 from .team import ObjectTarget, Team
-from .trajectory import Trajectory, minjerk, sample
-from .workspace import pose_path
+from .trajectory import Trajectory
 
 
 class CarryTimeout(CoopkinError):
@@ -45,27 +45,6 @@ class CarryTimeout(CoopkinError):
 
 #: The most periods the compiled carry runs in one call (between deadline checks and progress).
 STRETCH = 100
-
-
-def _minjerk(a: float, b: float, duration: float, t: float) -> tuple[float, float]:
-    s, ds = minjerk(duration, t)
-    return a + (b - a) * s, (b - a) * ds
-
-
-def _ramp(start: Sequence[float], end: float, duration: float, dt: float, ahead: int) -> tuple[np.ndarray,
-                                                                                            np.ndarray]:
-    """Each pad's standoff (n, M) [m] and its rate from ``start`` to ``end`` over ``duration`` [s],
-    one row per period of ``dt`` [s], ``ahead`` periods ahead."""
-    rows = [[_minjerk(float(a), end, duration, (k + ahead) * dt) for a in start]
-            for k in range(int(np.ceil(duration / dt)))]
-    out = np.array(rows, dtype=float).reshape(len(rows), len(start), 2)
-    return np.ascontiguousarray(out[..., 0]), np.ascontiguousarray(out[..., 1])
-
-
-def _still(T: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``n`` periods of the object held still at ``T``: references ahead, twists, current poses."""
-    poses = np.ascontiguousarray(np.broadcast_to(np.asarray(T, dtype=float), (n, 4, 4)))
-    return poses, np.zeros((n, 6)), poses
 
 
 class PeriodHook(Protocol):
@@ -111,7 +90,7 @@ class CarryRunner:
         self._states: list = []  # the last clock sample of every arm
         self.t = 0.0
         self._compiled = None
-        self._samples: dict[int, tuple] = {}
+        self.samples = PhaseSamples(team.period)
         n = len(team.members)  # the phase laws' state, shared by both paths
         self._held, self._standoffs, self._lost = np.zeros(n, dtype=bool), np.zeros(n), np.zeros(n, dtype=int)
         self._recent = np.zeros((max(1, round(params.squeeze_settle / team.period)), n))
@@ -121,48 +100,6 @@ class CarryRunner:
                                          params.force_gain, params.force_integral_gain, params.max_depth,
                                          per_pad=True)
         self.align = PadAlignment(n, params.max_tilt, params.flat_radius, params.tilt_ramp)
-
-    def start_configurations(self, T_world_object: np.ndarray,
-                             seeds: Sequence[np.ndarray]) -> list[np.ndarray]:
-        """Each arm's configuration at its ready pose (IK nearest its seed), or UnreachableError."""
-        out = []
-        for i, m in enumerate(self.team.members):
-            T = m.T_base_world @ T_world_object @ self.team.stick(i, self.params.ready_standoff)
-            sols = ik_ur_all(m.robot.model, T, seeds[i])
-            if sols.shape[0] == 0:
-                raise UnreachableError(f"{m.name}: the ready pose for the box at "
-                                       f"{np.round(T_world_object[:3, 3], 3)} m is out of reach "
-                                       f"(tool at {np.round(T[:3, 3], 3)} m in its base frame)")
-            out.append(sols[0])
-        return out
-
-    def check_plan(self, T_world_object0: np.ndarray, obj_phases: Sequence[tuple[str, Trajectory]],
-                   q0: Sequence[np.ndarray], w_min: float = 0.01) -> dict[str, np.ndarray]:
-        """Follow every arm's whole reference (approach to release) in IK before any motion.
-        Raises WorkspaceError naming the arm, time and position of the first bad sample."""
-        p, dt = self.params, self.team.period
-        deepest = p.search_depth + p.max_depth
-        standoffs = np.concatenate([
-            np.linspace(p.ready_standoff, p.contact_standoff, int((p.approach_time + p.pregrasp_time) / dt)),
-            np.linspace(p.contact_standoff, -deepest, int(p.squeeze_timeout / dt))])
-        held = [self._sampled(traj)[0] for _, traj in obj_phases]
-        if obj_phases:  # the place phase may lower on to find the support
-            end = held[-1][-1]
-            dz = np.linspace(0.0, p.place_search, max(2, int(p.place_search / (p.search_speed * dt))))
-            search = np.broadcast_to(end, (dz.shape[0], 4, 4)).copy()
-            search[:, 2, 3] -= dz
-            held.append(search)
-        objects = np.concatenate([np.broadcast_to(T_world_object0, (standoffs.shape[0], 4, 4)), *held])
-        standoffs = np.concatenate([standoffs, np.full(len(objects) - standoffs.shape[0], -deepest)])
-        rel = np.linspace(-deepest, p.release_standoff, int(p.release_time / dt))
-        objects = np.concatenate([objects, np.broadcast_to(objects[-1], (rel.shape[0], 4, 4))])
-        standoffs = np.concatenate([standoffs, rel])
-        t = np.arange(len(objects)) * dt
-        paths = {}
-        for i, m in enumerate(self.team.members):
-            poses = m.T_base_world @ objects @ self.team.sticks_of(i, standoffs)
-            paths[m.name] = pose_path(m.robot.model, t, poses, q0[i], w_min=w_min, label=m.name)
-        return paths
 
     def _record(self, phase: str, T_obj: np.ndarray, forces: np.ndarray, standoffs: np.ndarray,
                 states: list, results: list) -> None:
@@ -290,15 +227,6 @@ class CarryRunner:
         if self.wrenches is not None and gain > 0:
             self.align.update(self.wrenches(), self.params.touch_force, gain, self.team.period)
 
-    def _sampled(self, traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
-        """The phase's poses (N, 4, 4) and twists (N, 6) at every period, sampled once (the plan's
-        check and the run share them)."""
-        key = id(traj)
-        if key not in self._samples or self._samples[key][0] is not traj:
-            s = sample(traj, self.team.period)
-            self._samples[key] = (traj, s.poses(), np.concatenate([s.v, s.w], axis=1))
-        return self._samples[key][1:]
-
     def _contact_lost(self, i: int, phase: str, F: np.ndarray) -> None:
         raise GraspError(f"contact lost on {self.team.members[i].name} during {phase} at t = {self.t:.3f} s "
                          f"(normal force {F.min():.2f} N): both arms stopped")
@@ -334,21 +262,21 @@ class CarryRunner:
             self.log.measured = self.log.sensed = True
         try:
             self.log.phases["approach"] = self.t
-            s, ds = _ramp([p.ready_standoff] * n, p.pregrasp_standoff, p.approach_time, dt, ahead)
-            self._periods(kernel.GIVEN, 0, "approach", s, ds, *_still(T0, s.shape[0]))
+            s, ds = ramp([p.ready_standoff] * n, p.pregrasp_standoff, p.approach_time, dt, ahead)
+            self._periods(kernel.GIVEN, 0, "approach", s, ds, *still(T0, s.shape[0]))
             self.log.phases["pre-grasp"] = self.t
             if self.tare is not None:
                 self.tare()
             self._held[:] = False
             self._standoffs[:] = p.pregrasp_standoff
-            s, ds = _ramp([p.pregrasp_standoff] * n, p.contact_standoff, p.pregrasp_time, dt, ahead)
-            self._periods(kernel.TOUCH, 0, "pre-grasp", s, ds, *_still(T0, s.shape[0]))
+            s, ds = ramp([p.pregrasp_standoff] * n, p.contact_standoff, p.pregrasp_time, dt, ahead)
+            self._periods(kernel.TOUCH, 0, "pre-grasp", s, ds, *still(T0, s.shape[0]))
             self.log.phases["squeeze"] = self.t
             self._squeeze(T0, self._standoffs.copy())
             T_end = self._carry(obj_phases, ahead) if obj_phases else T0
             self.log.phases["release"] = self.t
-            s, ds = _ramp(self.log.standoff[-1], p.release_standoff, p.release_time, dt, ahead)
-            self._periods(kernel.GIVEN, 0, "release", s, ds, *_still(T_end, s.shape[0]))
+            s, ds = ramp(self.log.standoff[-1], p.release_standoff, p.release_time, dt, ahead)
+            self._periods(kernel.GIVEN, 0, "release", s, ds, *still(T_end, s.shape[0]))
         except SafetyStop as exc:
             self.log.stopped = str(exc)
         finally:
@@ -372,7 +300,7 @@ class CarryRunner:
             self.log.phases[name] = self.t
             place = guard and i == len(obj_phases) - 1
             touchdown = TouchdownDetector(p.touchdown_fraction)
-            poses, twists = self._sampled(traj)
+            poses, twists = self.samples(traj)
             N = poses.shape[0]
             j = np.minimum(np.arange(N) + ahead, N - 1)
             if not place:  # in stretches: nothing is checked between periods
@@ -439,7 +367,7 @@ class CarryRunner:
         self._recent[:] = 0.0
         N = int(np.ceil(p.squeeze_timeout / dt))
         if self._periods(kernel.SQUEEZE, 0, "squeeze", np.zeros((N, n)), np.zeros((N, n)),
-                         *_still(T_obj, N))[1] == kernel.SETTLED:
+                         *still(T_obj, N))[1] == kernel.SETTLED:
             self.squeeze.reset(self._depth, center=self._depth.copy())
             return
         F, depth = self.log.forces[-1], self._depth

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..carry import CarryRunner
+from ..carry_refs import check_plan, ready_configurations
 from ..control import ArmController, make_inverse, make_law
 from ..cooperative import face_stick
 from ..coopspace import CooperativeGains
@@ -148,13 +149,13 @@ def plan(cell: Cell, team: Team, params: GraspParams, forces=None, observe=None
     runner = CarryRunner(team, params, forces or (lambda: [0.0] * len(team.members)), observe)
     T0 = object_start(cell)
     try:
-        q0 = runner.start_configurations(T0, [Q_SEED] * len(team.members))
+        q0 = ready_configurations(team, params, T0, [Q_SEED] * len(team.members))
     except UnreachableError as exc:
         arm = _arm_of(cell, str(exc))
         raise cell.error("object.position", f"object out of reach: {exc}", arm) from None
     phases = phases_of(cell)
     try:
-        runner.check_plan(T0, phases, q0)
+        check_plan(team, params, runner.samples, T0, phases, q0)
     except WorkspaceError as exc:
         arm = _arm_of(cell, str(exc))
         raise cell.error(f"path ({cell.path.kind})", str(exc), arm) from None

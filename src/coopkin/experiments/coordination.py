@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..carry_refs import check_plan
 from ..cell import Cell
 from ..cell.world import arm_models, grasp_params, pad_offsets, plan
 from ..control import ArmController
@@ -109,7 +110,7 @@ def planned_speed_ratios(cell: Cell) -> list[float]:
                  for a, m, f, o in zip(cell.arms, models, cell.grasp.faces, pad_offsets(cell), strict=True)],
                 cell.object.size)
     runner, phases, T0, q0 = plan(cell, team, grasp_params(cell))
-    paths = runner.check_plan(T0, phases, q0)
+    paths = check_plan(team, runner.params, runner.samples, T0, phases, q0)
     dt = cell.controller.period
     return [float((np.abs(np.diff(paths[a.name], axis=0)) / dt / m.limits.qd_max).max())
             for a, m in zip(cell.arms, models, strict=True)]
