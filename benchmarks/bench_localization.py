@@ -6,7 +6,8 @@ rates, times on one core, and the threshold calibration on held-out seeds.
     python benchmarks/bench_localization.py --trials 60 --legacy         # today's FPFH localizer
     python benchmarks/bench_localization.py --trials 300 --no-pose       # without T_world_camera
     python benchmarks/bench_localization.py --rescore c1.json c2.json --calibrate --out cal.json
-    # (the joint grid; min_shown is swept alone with the --thresholds or default others)
+    # (the joint grid; min_shown, other_object_z and max_yaw_sigma_deg are swept alone with the
+    # --thresholds or default others)
     python benchmarks/bench_localization.py --rescore r1.json r2.json --thresholds cal.json --table
     python benchmarks/bench_localization.py --timing --trials 25 --seed0 100 --cpu 1  # localize alone
     python benchmarks/bench_localization.py --seeds 35,68,136,254 --out some.json  # these seeds only
@@ -39,6 +40,10 @@ Z_GRID = (1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 1e9)
 FAR_GRID = (1.0, 1.5, 2.0, 1e9)
 #: Candidate look-alike evidence that makes a close rival elsewhere another object (1e9: never).
 OTHER_GRID = (0.0, 1.0, 2.0, 3.0, 4.0, 6.0, 8.0, 1e9)
+#: Candidate look-alike evidence calibrated alone, strictest first (ties: fewer rivals dismissed).
+OTHER_ALONE_GRID = (1e9, 20.0, 15.0, 12.0, 10.0, 9.0, 8.0, 7.0, 6.0, 5.0, 4.0, 3.0)
+#: Candidate bounds of the best's yaw standard deviation [deg], loosest first (1e9: never too uncertain).
+YAW_GRID = (1e9, 3.0, 2.0, 1.5, 1.2, 1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.45, 0.4, 0.35, 0.3)
 #: Candidate fractions of the best's pixels a rival elsewhere must show to count (0: all count).
 SHOWN_GRID = (0.0, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.6)
 
@@ -64,6 +69,7 @@ def trial(seed: int, legacy: bool, use_pose: bool) -> dict:
                rival_same=res.rival_same, rival_rate_z=res.rival_rate_z, best_close=bool(close),
                explained=res.best.explained if res.best else 0.0, depth_m=res.depth_m,
                rival_other_z=res.rival_other_z, rivals=[list(r[:6]) for r in res.rivals],
+               yaw_sigma_deg=res.yaw_sigma_deg,
                hypotheses=hypotheses(scene, loc, res))
     return rec
 
@@ -150,25 +156,27 @@ def calibrate(recs: list[dict], budget: float = 0.005) -> dict:
 def redecide(r: dict, p: VerifiedParams) -> dict:
     """A recorded trial's status decided again with the thresholds ``p``, and whether it is right
     or a false ok."""
-    status = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p, r["depth_m"])[0]
+    status = decide_rivals(r["score"], r["coverage"], [Rival(*x) for x in r["rivals"]], p, r["depth_m"],
+                           r.get("yaw_sigma_deg", 0.0))[0]
     ok, amb = status == "ok", r["expected"] == "ambiguous"
     return {"status": status, "right": (status == "ambiguous") if amb else (ok and r["best_close"]),
             "false_ok": ok and not (r["best_close"] and not amb)}
 
 
-def calibrate_shown(recs: list[dict], p: VerifiedParams, budget: float = 0.005) -> dict:
-    """``min_shown`` alone, the other thresholds as ``p``: the most right answers on the calibration
-    trials among the settings whose false ok stay within ``budget`` (when none do, the fewest
-    false ok), ties towards the smaller fraction (fewer rivals dismissed)."""
+def calibrate_alone(recs: list[dict], p: VerifiedParams, name: str, grid: tuple[float, ...],
+                    budget: float = 0.005) -> dict:
+    """One threshold ``name`` alone, the others as ``p``: the most right answers on the calibration
+    trials among the ``grid``'s settings whose false ok stay within ``budget`` (when none do, the
+    fewest false ok), ties towards the first in ``grid`` (the setting that dismisses fewer rivals)."""
     allowed = int(np.floor(budget * len(recs) + 1e-9))
     best = None
-    for m in SHOWN_GRID:
-        q = replace(p, min_shown=m)
+    for m in grid:
+        q = replace(p, **{name: m})
         again = [redecide(r, q) for r in recs]
         right, false_ok = sum(x["right"] for x in again), sum(x["false_ok"] for x in again)
         key = (-max(false_ok - allowed, 0), right, -false_ok)
         if best is None or key > best[0]:
-            best = (key, {"min_shown": m, "right": right / len(recs), "false_ok": false_ok / len(recs)})
+            best = (key, {name: m, "right": right / len(recs), "false_ok": false_ok / len(recs)})
     return best[1]
 
 
@@ -242,7 +250,7 @@ def rescore(a: argparse.Namespace) -> None:
     recs = [by_seed[s] for s in sorted(by_seed)]
     cal = json.loads(a.thresholds.read_text())["calibration"] if a.thresholds else {}
     keys = ("ok_score", "ambiguity_margin", "min_coverage", "rival_floor", "decisive_z",
-            "decisive_z_elsewhere", "far_m", "other_object_z", "min_shown")
+            "decisive_z_elsewhere", "far_m", "other_object_z", "min_shown", "max_yaw_sigma_deg")
     p = replace(VerifiedParams(), **{k: cal[k] for k in keys if k in cal})
     for r in recs:
         r.update(redecide(r, p))
@@ -251,7 +259,9 @@ def rescore(a: argparse.Namespace) -> None:
         if any(r["seed"] < CALIBRATION_SEED0 for r in recs):
             sys.exit("bench_localization: --calibrate with --rescore takes calibration seeds only")
         out["calibration"] = calibrate(recs)
-        out["calibration_min_shown"] = calibrate_shown(recs, p)
+        out["calibration_min_shown"] = calibrate_alone(recs, p, "min_shown", SHOWN_GRID)
+        out["calibration_other_object_z"] = calibrate_alone(recs, p, "other_object_z", OTHER_ALONE_GRID)
+        out["calibration_max_yaw_sigma_deg"] = calibrate_alone(recs, p, "max_yaw_sigma_deg", YAW_GRID)
     a.out.write_text(json.dumps(out, indent=1))
     if a.figure:
         figure(recs, a.figure, p)
