@@ -19,6 +19,7 @@ from .cloud import to_o3d
 from .decide import Decider, Hypothesis, Verified
 from .hypotheses import distinct_turns, footprint, level, resting_poses, support_plane
 from .model import ObjectModel
+from .regroup import regroup
 from .verified_params import VerifiedParams
 from .verify import ModelRenderer, segment_explained, segment_mask, verify
 
@@ -83,23 +84,37 @@ class VerifiedLocalizer:
         if len(rest.points) < p.cluster_min_points:
             return []
         fit, big = self._segments(rest, plane, p.cluster_eps)
-        # Objects 2 cm apart may join: a segment too big for the object is split more finely.
+        # Objects 2 cm apart may join: a segment too big for the object is split more finely, and
+        # the stripes that this cuts a far surface into are put back together (vision.regroup).
         for c in big:
-            fit += self._segments(c, plane, p.split_eps)[0]
+            fit += self._split(c, plane)
         # An occluder in front may cut the object in two: neighbouring segments that fit together.
         pairs = []
         for (_, a), (_, b) in itertools.combinations(fit, 2):
-            gap = np.linalg.norm(np.asarray(a.points).mean(0) - np.asarray(b.points).mean(0))
-            if len(pairs) < p.max_unions and gap < self.diag and (size := self._fits(a + b, plane)):
+            A, B = np.asarray(a.points), np.asarray(b.points)
+            near = np.linalg.norm(A.mean(0) - B.mean(0)) < self.diag
+            if len(pairs) < p.max_unions and near and (size := self._fits(np.vstack([A, B]), plane)):
                 pairs.append((abs(size - self.diag), a + b))
         # Nearest the object's size first; specks (a few noisy points spread wide) after the rest.
         out = sorted(fit + pairs, key=lambda x: (len(x[1].points) < 4 * p.cluster_min_points, x[0]))
         return [c for _, c in out[: p.max_segments]]
 
-    def _fits(self, c: o3d.geometry.PointCloud, plane: np.ndarray | None) -> float | None:
-        """The seen size of a segment [m] when a part of the object seen from one side could span
-        it (no more than the object plus noise), else None."""
+    def _split(self, c: o3d.geometry.PointCloud, plane: np.ndarray | None) -> list[tuple[float,
+                                                                                       o3d.geometry.PointCloud]]:
+        """The segments (with |size - model diagonal|) of a segment too big for the object: DBSCAN
+        at ``split_eps``, its fragments merged back while they fit (:func:`regroup`)."""
+        p = self.params
+        labels = np.asarray(c.cluster_dbscan(p.split_eps, 5))
         P = np.asarray(c.points)
+        out = []
+        for idx in regroup(P, labels, p.cluster_eps, lambda Q: self._fits(Q, plane) is not None):
+            if idx.size >= p.cluster_min_points and (size := self._fits(P[idx], plane)) is not None:
+                out.append((abs(size - self.diag), c.select_by_index(idx)))
+        return out
+
+    def _fits(self, P: np.ndarray, plane: np.ndarray | None) -> float | None:
+        """The seen size [m] of a segment's camera-frame points when a part of the object seen
+        from one side could span it (no more than the object plus noise), else None."""
         noise = float(self.renderer.params.tolerance(np.array(np.median(P[:, 2]))))
         size = float(np.linalg.norm(footprint(P, plane, noise)[2])) if plane is not None else 0.0
         return size if size <= self.diag + self.params.slack + 2 * noise else None
@@ -115,7 +130,7 @@ class VerifiedLocalizer:
             if idx.size < self.params.cluster_min_points:
                 continue
             c = pcd.select_by_index(idx)
-            size = self._fits(c, plane)
+            size = self._fits(np.asarray(c.points), plane)
             if size is None:
                 big.append(c)
             else:
