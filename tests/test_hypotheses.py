@@ -4,9 +4,10 @@ import numpy as np
 import open3d as o3d
 import pytest
 
+from coopkin.spatial import transform_inverse
 from coopkin.vision.camera import Intrinsics
 from coopkin.vision.hypotheses import distinct_turns, level, open_ends, resting_poses, support_plane
-from coopkin.vision.model import box_model
+from coopkin.vision.model import box_model, rotation_error_deg
 from coopkin.vision.scenes import RIGHT_DEG, RIGHT_MM, judge, render, sample_scene
 from coopkin.vision.verified import VerifiedLocalizer
 
@@ -136,3 +137,35 @@ def test_the_pieces_of_a_block_cut_by_a_pad_are_not_ranked_behind_specks():
     res = VerifiedLocalizer(model).localize(render(scene))
     j = judge(scene, res.status, res.T_camera_object, model.symmetries)
     assert j["right"], (res.status, j)
+
+
+def _near(T_camera_solid: np.ndarray, res, symmetries: np.ndarray) -> bool:
+    """Whether a hypothesis lies within the right-answer bounds of the solid at T_camera_solid."""
+    for h in res.hypotheses:
+        err = 1e3 * np.linalg.norm(h.T_camera_object[:3, 3] - T_camera_solid[:3, 3])
+        if err <= RIGHT_MM and rotation_error_deg(T_camera_solid[:3, :3], h.T_camera_object[:3, :3],
+                                                  symmetries) <= RIGHT_DEG:
+            return True
+    return False
+
+
+def test_a_far_twin_that_a_finer_split_shatters_into_stripes_gets_its_own_pose():
+    # Seed 35: an identical twin 2.1 m away touched by an arm link: the segment is too big, and its
+    # split at 12 mm cut the twin (points 11-15 mm apart there) into ~30 stripes; no stripe gave its
+    # pose, nothing competed with the object's, and the answer was a false "ok" (d06a3ae).
+    scene = sample_scene(35)
+    model = scene.model()
+    res = VerifiedLocalizer(model).localize(render(scene))
+    T_twin = transform_inverse(scene.T_world_camera) @ scene.distractors[0].T_world
+    assert _near(T_twin, res, model.symmetries)
+    assert res.status == "ambiguous"
+
+
+def test_a_twin_under_an_arm_link_is_found_by_its_top_face():
+    # Seed 254: the twin 0.56 m away, mostly nearer than the sensor's range, an arm link lying on
+    # it: the two stay one segment at every split distance, and the twin had no hypothesis (d06a3ae).
+    scene = sample_scene(254)
+    model = scene.model()
+    res = VerifiedLocalizer(model).localize(render(scene))
+    T_twin = transform_inverse(scene.T_world_camera) @ scene.distractors[0].T_world
+    assert _near(T_twin, res, model.symmetries)

@@ -37,6 +37,8 @@ class VerifiedLocalizer:
         self.model_pcd = to_o3d(model.points, model.normals)
         self.decider = Decider(model, self.params, self.renderer)
         self.diag = self.decider.diag
+        # The heights [m] the model's top can have resting on the plane, one per distinct turn.
+        self.heights = np.unique(np.round([np.ptp(model.vertices @ A[2]) for A in self.turns], 4))
 
     def localize(self, frame: DepthFrame, use_pose: bool = True) -> Verified:
         """Localize in one frame; with ``use_pose`` the frame's T_world_camera tells which plane is
@@ -62,7 +64,7 @@ class VerifiedLocalizer:
         plane, on_plane = support_plane(pcd, p.plane_distance, up, min_rise=self.diag)
         cand = self._clusters(pcd, plane, on_plane) if plane is not None else []
         clouds = [np.asarray(c.points) for c in cand]
-        masks = [segment_mask(P, K, p.voxel * p.stride) for P in clouds]
+        masks = [segment_mask(P, K, p.voxel) for P in clouds]
         tols = [float(self.renderer.params.tolerance(np.array(np.median(P[:, 2])))) for P in clouds]
         starts = self._starts(clouds, plane, depth, K, masks, tols)
         # An occluded object looks smaller than a look-alike: the segments the model fits best go on.
@@ -108,8 +110,42 @@ class VerifiedLocalizer:
         P = np.asarray(c.points)
         out = []
         for idx in regroup(P, labels, p.cluster_eps, lambda Q: self._fits(Q, plane) is not None):
-            if idx.size >= p.cluster_min_points and (size := self._fits(P[idx], plane)) is not None:
+            if idx.size < p.cluster_min_points:
+                continue
+            if (size := self._fits(P[idx], plane)) is not None:
                 out.append((abs(size - self.diag), c.select_by_index(idx)))
+            elif plane is not None:
+                out += self._tops(c.select_by_index(idx), plane)
+        return out
+
+    def _tops(self, c: o3d.geometry.PointCloud, plane: np.ndarray, max_tilt_deg: float = 30.0
+              ) -> list[tuple[float, o3d.geometry.PointCloud]]:
+        """The objects under the top faces in a segment still too big once split (something lying
+        on the object touches it everywhere), with |size - model diagonal|: the points facing up
+        (normal within ``max_tilt_deg`` of the plane's) at one of the heights the model's top can
+        have, within the depth tolerance, are clustered; under each cluster of at least four times
+        ``cluster_min_points`` points, the points within its footprint rectangle (and the
+        tolerance) and not above it are the object, when they fit."""
+        p = self.params
+        P = np.asarray(c.points)
+        tol = self.renderer.params.tolerance(P[:, 2])
+        up = np.abs(self._normals(P) @ plane[:3]) >= np.cos(np.radians(max_tilt_deg))
+        h = P @ plane[:3] + plane[3]
+        out = []
+        for H in self.heights:
+            sel = np.flatnonzero(up & (np.abs(h - H) <= tol))
+            if sel.size < 4 * p.cluster_min_points:
+                continue
+            labels = np.asarray(c.select_by_index(sel).cluster_dbscan(p.cluster_eps, 5))
+            for lab in np.unique(labels[labels >= 0]):
+                top = sel[labels == lab]
+                if top.size < 4 * p.cluster_min_points:
+                    continue
+                R0, centre, seen = footprint(P[top], plane, float(np.median(tol[top])))
+                inside = np.all(np.abs((P - centre) @ R0[:, :2]) <= 0.5 * seen[:2] + tol[:, None], axis=1)
+                idx = np.flatnonzero(inside & (h <= H + tol))
+                if (size := self._fits(P[idx], plane)) is not None:
+                    out.append((abs(size - self.diag), c.select_by_index(idx)))
         return out
 
     def _fits(self, P: np.ndarray, plane: np.ndarray | None) -> float | None:
@@ -141,11 +177,12 @@ class VerifiedLocalizer:
                       k: int, tol: float) -> np.ndarray:
         """The pixels of segment ``k`` and of every other segment that the model at the pose
         explains for the most part (an occluder in front may cut the object into pieces: they are
-        all this pose's business)."""
+        all this pose's business); a union of segment ``k`` with another counts by its parts (the
+        pose explains most of it even where the other part is something else)."""
         seg = masks[k].copy()
         R, t = T_camera_object[:3, :3], T_camera_object[:3, 3]
         for j, P in enumerate(clouds):
-            if j == k or seg[masks[j]].all():
+            if j == k or seg[masks[j]].all() or masks[j][masks[k]].mean() >= 0.9:
                 continue
             local = ((P - t) @ R).astype(np.float32)
             d = self.renderer.scene.compute_distance(o3d.core.Tensor(local)).numpy()
@@ -207,9 +244,33 @@ class VerifiedLocalizer:
             if self._in_view(T_co, K) < p.min_in_view:
                 continue
             own = self._own_segments(T_co, masks, clouds, k, tol)
-            out.append(Hypothesis(T_co, verify(self.renderer, depth, K, T_co, plane, segment=own), k, own,
-                                  segment_explained(self.renderer, pts, K, T_co, plane)))
+            h = Hypothesis(T_co, verify(self.renderer, depth, K, T_co, plane, segment=own), k, own,
+                           segment_explained(self.renderer, pts, K, T_co, plane))
+            out.append(self._slid(h, pts, depth, K, plane, tol))
         return out
+
+    def _slid(self, h: Hypothesis, pts: np.ndarray, depth: np.ndarray, K: Intrinsics, plane: np.ndarray,
+              tol: float, near: float = 0.05) -> Hypothesis:
+        """A hypothesis that leaves a little too much of its segment unexplained (less than
+        ``min_explained``, by at most ``near``) slid along the plane: point-to-plane ICP leaves a
+        face free to slide along itself, and a pose a few millimetres off leaves the points at a
+        seen edge unexplained. The shift (steps of half the tolerance ``tol`` [m], up to it, along
+        the model's two axes nearest the plane) that explains the most of the segment replaces it
+        when it explains more and verifies no worse."""
+        if not self.params.min_explained - near <= h.explained < self.params.min_explained:
+            return h
+        R = h.T_camera_object[:3, :3]
+        a1, a2 = (R[:, i] for i in np.argsort(np.abs(R.T @ plane[:3]))[:2])
+        best = (h.explained, h.T_camera_object)
+        for s1, s2 in itertools.product((0.0, -0.5, 0.5, -1.0, 1.0), repeat=2):
+            T = h.T_camera_object.copy()
+            T[:3, 3] += tol * (s1 * a1 + s2 * a2)
+            if (e := segment_explained(self.renderer, pts, K, T, plane)) > best[0]:
+                best = (e, T)
+        if best[0] <= h.explained:
+            return h
+        v = verify(self.renderer, depth, K, best[1], plane, segment=h.segment)
+        return Hypothesis(best[1], v, h.cluster, h.segment, best[0]) if v.score >= h.verdict.score else h
 
     def _in_view(self, T_camera_object: np.ndarray, K: Intrinsics) -> float:
         """Fraction of the model's surface samples at the pose that project into the image."""
