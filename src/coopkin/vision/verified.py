@@ -110,7 +110,9 @@ class VerifiedLocalizer:
         P = np.asarray(c.points)
         out = []
         for idx in regroup(P, labels, p.cluster_eps, lambda Q: self._fits(Q, plane) is not None):
-            if idx.size < p.cluster_min_points:
+            # Merged fragments count when they add up to more than a speck (few noisy points).
+            merged = np.unique(labels[idx]).size > 1
+            if idx.size < (4 if merged else 1) * p.cluster_min_points:
                 continue
             if (size := self._fits(P[idx], plane)) is not None:
                 out.append((abs(size - self.diag), c.select_by_index(idx)))
