@@ -169,3 +169,14 @@ def test_a_twin_under_an_arm_link_is_found_by_its_top_face():
     res = VerifiedLocalizer(model).localize(render(scene))
     T_twin = transform_inverse(scene.T_world_camera) @ scene.distractors[0].T_world
     assert _near(T_twin, res, model.symmetries)
+
+
+def test_noise_fragments_merged_beside_a_hidden_lookalike_are_no_rival():
+    # Seed 41: merging every fragment of a split segment that fits made 49 noisy points beside a
+    # look-alike hidden to a third one segment; a pose on it scored 0.997 and made the right
+    # answer ambiguous. Merged fragments count only when they add up to more than a speck.
+    scene = sample_scene(41)
+    model = scene.model()
+    res = VerifiedLocalizer(model).localize(render(scene))
+    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    assert j["right"], (res.status, j)
