@@ -257,18 +257,20 @@ class VerifiedLocalizer:
         ``min_explained``, by at most ``near``) slid along the plane: point-to-plane ICP leaves a
         face free to slide along itself, and a pose a few millimetres off leaves the points at a
         seen edge unexplained. The shift (steps of half the tolerance ``tol`` [m], up to it, along
-        the model's two axes nearest the plane) that explains the most of the segment replaces it
-        when it explains more and verifies no worse."""
+        one of the model's two axes nearest the plane, then the other) that explains the most of
+        the segment replaces it when it explains more and verifies no worse."""
         if not self.params.min_explained - near <= h.explained < self.params.min_explained:
             return h
         R = h.T_camera_object[:3, :3]
         a1, a2 = (R[:, i] for i in np.argsort(np.abs(R.T @ plane[:3]))[:2])
         best = (h.explained, h.T_camera_object)
-        for s1, s2 in itertools.product((0.0, -0.5, 0.5, -1.0, 1.0), repeat=2):
-            T = h.T_camera_object.copy()
-            T[:3, 3] += tol * (s1 * a1 + s2 * a2)
-            if (e := segment_explained(self.renderer, pts, K, T, plane)) > best[0]:
-                best = (e, T)
+        for a in (a1, a2):  # one axis, then the other from there
+            start = best[1]
+            for step in (-0.5, 0.5, -1.0, 1.0):
+                T = start.copy()
+                T[:3, 3] += step * tol * a
+                if (e := segment_explained(self.renderer, pts, K, T, plane)) > best[0]:
+                    best = (e, T)
         if best[0] <= h.explained:
             return h
         v = verify(self.renderer, depth, K, best[1], plane, segment=h.segment)
