@@ -180,3 +180,13 @@ def test_noise_fragments_merged_beside_a_hidden_lookalike_are_no_rival():
     res = VerifiedLocalizer(model).localize(render(scene))
     j = judge(scene, res.status, res.T_camera_object, model.symmetries)
     assert j["right"], (res.status, j)
+
+
+def test_the_fragments_of_a_split_segment_stay_candidates_beside_their_merged_groups():
+    # Seed 101: a T block's fragment merged with a neighbour's into one group that still fit; with
+    # only the groups kept, no pose explained its segment ("object not found"; right at d06a3ae).
+    scene = sample_scene(101)
+    model = scene.model()
+    res = VerifiedLocalizer(model).localize(render(scene))
+    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    assert j["right"], (res.status, j)

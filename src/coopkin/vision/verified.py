@@ -104,15 +104,19 @@ class VerifiedLocalizer:
     def _split(self, c: o3d.geometry.PointCloud, plane: np.ndarray | None) -> list[tuple[float,
                                                                                        o3d.geometry.PointCloud]]:
         """The segments (with |size - model diagonal|) of a segment too big for the object: DBSCAN
-        at ``split_eps``, its fragments merged back while they fit (:func:`regroup`)."""
+        at ``split_eps``, and its fragments merged back while they fit (:func:`regroup`): the
+        merged groups of more than a speck's points, and the fragments themselves (a merged group
+        can join the object to something else), those too big giving the objects under their
+        tops (:meth:`_tops`)."""
         p = self.params
         labels = np.asarray(c.cluster_dbscan(p.split_eps, 5))
         P = np.asarray(c.points)
+        fragments = [np.flatnonzero(labels == k) for k in np.unique(labels[labels >= 0])]
+        groups = [g for g in regroup(P, labels, p.cluster_eps, lambda Q: self._fits(Q, plane) is not None)
+                  if np.unique(labels[g]).size > 1 and g.size >= 4 * p.cluster_min_points]
         out = []
-        for idx in regroup(P, labels, p.cluster_eps, lambda Q: self._fits(Q, plane) is not None):
-            # Merged fragments count when they add up to more than a speck (few noisy points).
-            merged = np.unique(labels[idx]).size > 1
-            if idx.size < (4 if merged else 1) * p.cluster_min_points:
+        for idx in fragments + groups:
+            if idx.size < p.cluster_min_points:
                 continue
             if (size := self._fits(P[idx], plane)) is not None:
                 out.append((abs(size - self.diag), c.select_by_index(idx)))
