@@ -123,12 +123,16 @@ def map_trials(fn: Callable[..., dict], calls: Sequence[tuple], concurrency: int
                on_result: Callable[[int, dict], None] | None = None) -> list[dict]:
     """``[fn(*args) for args in calls]`` on Ray, at most ``concurrency`` at once, in order.
 
-    A worker that dies is replaced and its call retried once; a call that fails again, raises, or runs
-    past ``hard_limit_s`` (then it is cancelled) gives ``{"status": "failed"|"timeout", "message"}``."""
+    One more call per worker waits queued in Ray, so that a worker that finishes starts its next
+    call at once instead of idling while this process sees the result and submits another (13 ms a
+    trial, measured). A worker that dies is replaced and its call retried once; a call that fails
+    again, raises, or runs past ``hard_limit_s`` (then it is cancelled; a queued call's clock starts
+    when a running one ends) gives ``{"status": "failed"|"timeout", "message"}``."""
     ray = _ray()
     remote = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=False)(_call)
     results: list[dict | None] = [None] * len(calls)
-    pending: dict[Any, tuple[int, float]] = {}
+    running: dict[Any, tuple[int, float]] = {}  # call index, start [s, monotonic]
+    queued: dict[Any, int] = {}  # submitted behind the running ones, oldest first
     nxt = 0
 
     def finish(i: int, row: dict) -> None:
@@ -136,21 +140,28 @@ def map_trials(fn: Callable[..., dict], calls: Sequence[tuple], concurrency: int
         if on_result is not None:
             on_result(i, row)
 
-    while nxt < len(calls) or pending:
-        while nxt < len(calls) and len(pending) < concurrency:
-            pending[remote.remote(fn, calls[nxt])] = (nxt, time.monotonic())
+    while nxt < len(calls) or running or queued:
+        while queued and len(running) < concurrency:  # a worker is free: the oldest queued call starts
+            ref = next(iter(queued))
+            running[ref] = (queued.pop(ref), time.monotonic())
+        while nxt < len(calls) and len(running) + len(queued) < 2 * concurrency:
+            ref = remote.remote(fn, calls[nxt])
+            if len(running) < concurrency:
+                running[ref] = (nxt, time.monotonic())
+            else:
+                queued[ref] = nxt
             nxt += 1
-        done, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)
+        done, _ = ray.wait([*running, *queued], num_returns=1, timeout=1.0)
         for ref in done:
-            i, _ = pending.pop(ref)
+            i = running.pop(ref)[0] if ref in running else queued.pop(ref)
             try:
                 finish(i, ray.get(ref))
             except Exception as exc:  # a worker that died twice, or an error outside the trial
                 finish(i, {"status": "failed", "message": f"{type(exc).__name__}: {str(exc)[:300]}"})
         now = time.monotonic()
-        for ref, (i, t) in list(pending.items()):
+        for ref, (i, t) in list(running.items()):
             if now - t > hard_limit_s:
                 ray.cancel(ref, force=True)
-                pending.pop(ref)
+                running.pop(ref)
                 finish(i, {"status": "timeout", "message": f"cancelled after {hard_limit_s:.0f} s"})
     return [r if r is not None else {"status": "failed", "message": "no result"} for r in results]
