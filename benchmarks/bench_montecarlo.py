@@ -1,6 +1,8 @@
 """Where a Monte Carlo run's time goes: the run's own command in a subprocess while every process on
 the machine is sampled (psutil, every 0.5 s), over the trials' window (from the first finished row
-in ``trials.partial.jsonl`` until the file is removed: warm-up and figures excluded).
+in ``trials.partial.jsonl`` until the file is removed: warm-up and figures excluded; so the
+window misses about one trial per worker, and a trial's CPU, the workers' CPU over all trials, is
+low by as much).
 
 Reported: the run's trials wall and its Ray start-up and warm-up; the trials' own times (their
 ``trial_wall_s``) against the workers' wall, which leaves what a trial costs outside itself (Ray's
@@ -46,6 +48,7 @@ def sample(run: subprocess.Popen, partial: Path, period_s: float = 0.5) -> dict:
     start: dict[int, float] = {}
     last: dict[int, tuple[str, float]] = {}
     window = [None, None]
+    ray_pids: set[int] = set()  # every process seen under the command (Ray stops before the window ends)
     while run.poll() is None:
         if window[0] is None and partial.is_file() and partial.stat().st_size > 0:
             window[0] = time.monotonic()
@@ -53,7 +56,7 @@ def sample(run: subprocess.Popen, partial: Path, period_s: float = 0.5) -> dict:
             window[1] = time.monotonic()
         if window[0] is not None and window[1] is None:
             try:
-                ray_pids = {p.pid for p in psutil.Process(run.pid).children(recursive=True)}
+                ray_pids |= {p.pid for p in psutil.Process(run.pid).children(recursive=True)}
             except psutil.NoSuchProcess:
                 break
             for p in psutil.process_iter(["name", "cpu_times"]):

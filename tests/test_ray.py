@@ -50,6 +50,14 @@ def test_local_ray_listens_on_loopback_only(cluster):
     assert exposed == []
 
 
+def test_local_workers_run_at_the_commands_niceness(cluster):
+    """Not Ray's default 15, at which every other job on a shared machine runs first."""
+    import ray
+
+    niceness = ray.remote(num_cpus=1)(lambda: os.nice(0))
+    assert ray.get([niceness.remote() for _ in range(2)]) == [os.nice(0)] * 2
+
+
 def _untimed(rows):
     return [{k: v for k, v in r.items() if not k.endswith(TIMING_SUFFIX)} for r in rows]
 

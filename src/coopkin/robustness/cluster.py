@@ -24,6 +24,9 @@ ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_N
 LOCAL_IP = "127.0.0.1"
 #: Object store of a local instance [bytes]: trials exchange only small rows.
 OBJECT_STORE_BYTES = 200 * 2**20
+#: Niceness of a local instance's workers: Ray's default (15) lets every other job on the machine
+#: run first, so that on a shared machine the trials wait for the rest (0: the trials are the job).
+WORKER_NICENESS = 0
 
 
 @contextmanager
@@ -96,7 +99,8 @@ def ray_session(workers: int | None = None, address: str | None = None,
 
         ray_constants.ENABLE_RAY_CLUSTER = False  # if Ray was imported before the variable was set
         n = workers or os.cpu_count() or 1
-        ray.init(num_cpus=n, _node_ip_address=LOCAL_IP, object_store_memory=OBJECT_STORE_BYTES, **kw)
+        ray.init(num_cpus=n, _node_ip_address=LOCAL_IP, object_store_memory=OBJECT_STORE_BYTES,
+                 _system_config={"worker_niceness": WORKER_NICENESS}, **kw)
         node_ip = ray.util.get_node_ip_address()
         if node_ip != LOCAL_IP:
             ray.shutdown()
