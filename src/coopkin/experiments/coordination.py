@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..carry_refs import check_plan
 from ..cell import Cell
 from ..cell.world import arm_models, grasp_params, pad_offsets, plan
 from ..control import ArmController
@@ -25,6 +26,7 @@ from ..sim.scene import PadSpec
 from ..team import Member, Team
 from . import dual_arm
 from .common import print_table, write_metrics
+from .dual_arm_ur import Placeholder
 
 _log = logging.getLogger(__name__)
 
@@ -103,12 +105,12 @@ def planned_speed_ratios(cell: Cell) -> list[float]:
     check's IK path) as a fraction of its limits."""
     pad = PadSpec()
     models = arm_models(cell, pad)
-    team = Team([Member(a.name, dual_arm.Placeholder(m, cell.controller.period), ArmController(m),
+    team = Team([Member(a.name, Placeholder(m, cell.controller.period), ArmController(m),
                         a.T_world_base, f, o)
                  for a, m, f, o in zip(cell.arms, models, cell.grasp.faces, pad_offsets(cell), strict=True)],
                 cell.object.size)
     runner, phases, T0, q0 = plan(cell, team, grasp_params(cell))
-    paths = runner.check_plan(T0, phases, q0)
+    paths = check_plan(team, runner.params, runner.samples, T0, phases, q0)
     dt = cell.controller.period
     return [float((np.abs(np.diff(paths[a.name], axis=0)) / dt / m.limits.qd_max).max())
             for a, m in zip(cell.arms, models, strict=True)]

@@ -48,7 +48,7 @@ class VerifiedParams:
     resting: bool = True
     #: Calibrated on seeds 10000-10099 (benchmarks/bench_localization.py --rescore ... --calibrate):
     #: the most right answers (91 %) at the fewest false ok (1, a twin whose own pose was not found;
-    #: no setting avoids it); no floor, and a rival elsewhere never overrules (1e9).
+    #: no setting avoids it); no floor, and the rate test never overrules a rival elsewhere (1e9).
     ok_score: float = 0.965
     min_coverage: float = 0.2
     ambiguity_margin: float = 0.05
@@ -56,8 +56,16 @@ class VerifiedParams:
     decisive_z: float = 6.0
     decisive_z_elsewhere: float = 1e9
     far_m: float = 1e9
-    other_object_z: float = 1e9
+    #: Calibrated alone on seeds 10000-10199, the other thresholds as here (bench_localization.py
+    #: --rescore ... --calibrate, calibration_other_object_z): 4.0-5.0 give 180 right / 2 false ok
+    #: there (off: 176 / 2, the same two), 3.5 and below 180 / 3 (a twin at 3.7, seed 10183); the
+    #: strictest of the best is kept. On seeds 10000-10399 (trials at 02ec1a8): 357 right of 400
+    #: (off: 353), 4.5 one more false ok (10231).
+    other_object_z: float = 5.0
     paired_rays: int = 20000
+    #: Pixels compared by the look-alike residual test of a rival elsewhere and of the best
+    #: (:meth:`coopkin.vision.decide.Decider.lookalike_z`).
+    shape_rays: int = 5000
     lookalike_step: float = 0.02
     lookalike_margin: float = 0.01
     lookalike_z: float = 3.0
@@ -78,6 +86,10 @@ class VerifiedParams:
     #: (off: 173 / 2), 0.45 and up 178 / 3 (a look-alike no camera tells apart, showing 0.42, seed
     #: 10075); the smallest of the best is kept.
     min_shown: float = 0.3
+    #: The best's yaw standard deviation [deg] (coopkin.vision.uncertainty) beyond which it is too
+    #: uncertain to be ok (1e9: never). Calibrated alone on seeds 10000-10399 (trials at 02ec1a8):
+    #: no bound removes a false ok there (right answers reach 0.70 deg), 0.6 and below lose right ones.
+    max_yaw_sigma_deg: float = 1e9
     distinct_mm: float = 10.0
     distinct_deg: float = 5.0
     verify: VerifyParams = field(default_factory=lambda: VerifyParams(grazing_deg=75.0))
