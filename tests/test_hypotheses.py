@@ -149,26 +149,27 @@ def _near(T_camera_solid: np.ndarray, res, symmetries: np.ndarray) -> bool:
     return False
 
 
-def test_a_far_twin_that_a_finer_split_shatters_into_stripes_gets_its_own_pose():
-    # Seed 35: an identical twin 2.1 m away touched by an arm link: the segment is too big, and its
-    # split at 12 mm cut the twin (points 11-15 mm apart there) into ~30 stripes; no stripe gave its
-    # pose, nothing competed with the object's, and the answer was a false "ok" (d06a3ae).
-    scene = sample_scene(35)
+def _twin_localized(seed: int):
+    """Seed ``seed``'s scene localized, its twin (the first distractor) among the hypotheses."""
+    scene = sample_scene(seed)
     model = scene.model()
     res = VerifiedLocalizer(model).localize(render(scene))
     T_twin = transform_inverse(scene.T_world_camera) @ scene.distractors[0].T_world
     assert _near(T_twin, res, model.symmetries)
-    assert res.status == "ambiguous"
+    return res
+
+
+def test_a_far_twin_that_a_finer_split_shatters_into_stripes_gets_its_own_pose():
+    # Seed 35: an identical twin 2.1 m away touched by an arm link: the segment is too big, and its
+    # split at 12 mm cut the twin (points 11-15 mm apart there) into ~30 stripes; no stripe gave its
+    # pose, nothing competed with the object's, and the answer was a false "ok" (d06a3ae).
+    assert _twin_localized(35).status == "ambiguous"
 
 
 def test_a_twin_under_an_arm_link_is_found_by_its_top_face():
     # Seed 254: the twin 0.56 m away, mostly nearer than the sensor's range, an arm link lying on
     # it: the two stay one segment at every split distance, and the twin had no hypothesis (d06a3ae).
-    scene = sample_scene(254)
-    model = scene.model()
-    res = VerifiedLocalizer(model).localize(render(scene))
-    T_twin = transform_inverse(scene.T_world_camera) @ scene.distractors[0].T_world
-    assert _near(T_twin, res, model.symmetries)
+    _twin_localized(254)
 
 
 def test_noise_fragments_merged_beside_a_hidden_lookalike_are_no_rival():
