@@ -20,6 +20,7 @@ from .decide import Decider, Hypothesis, Verified
 from .hypotheses import distinct_turns, footprint, level, resting_poses, support_plane
 from .model import ObjectModel
 from .regroup import regroup
+from .resting_fit import refine_resting
 from .verified_params import VerifiedParams
 from .verify import ModelRenderer, segment_explained, segment_mask, verify
 
@@ -73,6 +74,10 @@ class VerifiedLocalizer:
         for k in order[: p.max_clusters]:
             hyps += self._hypotheses(cand[k], plane, depth, K, k, masks, clouds, tols[k], starts[k])
         out = self.decider.outcome(hyps, plane, 0.0, depth, K, clouds)
+        if out.best is not None:  # the answer's pose fitted to its segment's full-resolution pixels
+            best = self._refined(out.best, clouds[out.best.cluster], depth, K, plane)
+            pose = best.T_camera_object if out.status == "ok" else None
+            out = out._replace(best=best, T_camera_object=pose)
         return out._replace(time_s=time.perf_counter() - t0)
 
     def _clusters(self, pcd: o3d.geometry.PointCloud, plane: np.ndarray | None,
@@ -254,6 +259,24 @@ class VerifiedLocalizer:
                            segment_explained(self.renderer, pts, K, T_co, plane))
             out.append(self._slid(h, pts, depth, K, plane, tol))
         return out
+
+    def _refined(self, h: Hypothesis, pts: np.ndarray, depth: np.ndarray, K: Intrinsics,
+                 plane: np.ndarray) -> Hypothesis:
+        """The hypothesis decided on with its yaw and position fitted to its segment's
+        full-resolution pixels (:func:`coopkin.vision.resting_fit.refine_resting`: the ICP on the
+        downsampled cluster can end a few degrees off, seed 136): the refined pose replaces it when
+        it verifies no worse and explains the cluster's ``pts`` well enough (no less than before, or
+        at least ``min_explained``). Only the pose changes: the decision stands (refining every
+        hypothesis lifts look-alikes' scores as much as the object's)."""
+        p = self.params
+        if not p.resting:
+            return h
+        T = refine_resting(self.renderer, depth, K, h.T_camera_object, plane, h.segment)
+        v = verify(self.renderer, depth, K, T, plane, segment=h.segment)
+        e = segment_explained(self.renderer, pts, K, T, plane)
+        if v.score < h.verdict.score or e < min(h.explained, p.min_explained):
+            return h
+        return Hypothesis(T, v, h.cluster, h.segment, e)
 
     def _slid(self, h: Hypothesis, pts: np.ndarray, depth: np.ndarray, K: Intrinsics, plane: np.ndarray,
               tol: float, near: float = 0.05) -> Hypothesis:
