@@ -89,6 +89,8 @@ class VerifiedParams:
     #: The best's yaw standard deviation [deg] (coopkin.vision.uncertainty) beyond which it is too
     #: uncertain to be ok (1e9: never). Calibrated alone on seeds 10000-10399 (trials at 02ec1a8):
     #: no bound removes a false ok there (right answers reach 0.70 deg), 0.6 and below lose right ones.
+    #: (Those sigmas left the lateral noise out; with it (86fe9f5) they are 1.45x larger, median of
+    #: 158 trials, 1.07-2.08x 5-95 %: this bound is to be swept again before it is used.)
     max_yaw_sigma_deg: float = 1e9
     distinct_mm: float = 10.0
     distinct_deg: float = 5.0
