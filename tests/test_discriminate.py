@@ -7,7 +7,7 @@ from coopkin.vision.camera import Intrinsics
 from coopkin.vision.discriminate import pose_z, shape_z
 from coopkin.vision.kinect import KinectNoise
 from coopkin.vision.model import box_model, l_block_model
-from coopkin.vision.scenes import render, sample_scene
+from coopkin.vision.scenes import judge, render, sample_scene
 from coopkin.vision.verified import VerifiedLocalizer
 from coopkin.vision.verify import ModelRenderer, VerifyParams, lookalikes
 
@@ -34,29 +34,31 @@ def test_the_l_blocks_half_turn_loses_far_away_where_agreement_counts_could_not_
     R_flip = 2 * np.outer(flip_axis, flip_axis) - np.eye(3)  # swaps the legs (0.10 / 0.08 m thick)
     p = np.array([0.10, 0.0, -0.10])
     T_flip = T @ make_transform(R_flip, p - R_flip @ p)
+    # Measured (the jitter-aware likelihood, lturn): 13.6, 13.4, 13.1 (the paired residual test
+    # before it: 4-6).
     for seed in range(3):
         depth = _scene(T, renderer, seed)
         z = pose_z(renderer, depth, K, T, T_flip)
-        assert z > 4.0, (seed, z)
+        assert z > 10.0, (seed, z)
         assert pose_z(renderer, depth, K, T_flip, T) == -z
     same = pose_z(renderer, _scene(T, renderer, 0), K, T, T.copy())
     assert same == 0.0  # nothing differs: no evidence either way
 
 
-def test_the_l_blocks_slid_half_turn_leaves_a_far_scene_ambiguous_never_wrong():
-    # Seed 282: the L block 2.1 m away at 22 deg elevation. Its half turn (17 mm, 180 deg off) scored
-    # 0.944 against 0.977 and the residuals' pose_z was 18 (ok, right). Since the slide of a
-    # hypothesis just short of min_explained (gen, 9a3d2f8) the half turn is slid to 0.962 and its
-    # pose_z falls to 5.5, below decisive_z: ambiguous. Measured on seeds 0-299 with the slide on and
-    # off: only 254 (a false ok beside a twin, now ambiguous) and this seed change. The evidence still
-    # favours the right pose; it must never become a wrong "ok".
+def test_the_l_blocks_slid_half_turn_is_told_apart_far_away_by_its_silhouette():
+    # Seed 282: the L block 2.1 m away at 22 deg elevation; its half turn (12 mm, 180 deg off) is
+    # slid to 0.962 against the best's 0.979. The paired residual test gave it 5.5, below
+    # decisive_z (ambiguous); the likelihood with the Kinect's lateral jitter and the support
+    # plane beside the object (free space where the half turn puts surface) gives 29.3 (lturn,
+    # bench_localization.py --seeds 282): ok, and right.
     scene = sample_scene(282)
     model = scene.model()
     loc = VerifiedLocalizer(model)
     res = loc.localize(render(scene))
-    assert res.status == "ambiguous", res.status
     same = [r for r in res.rivals if r.same]
-    assert same and 4.0 < same[0].z < loc.params.decisive_z, [r.z for r in same]
+    assert same and same[0].z > 2 * loc.params.decisive_z, [r.z for r in same]
+    assert res.status == "ok", res.status
+    assert judge(scene, res.status, res.T_camera_object, model.symmetries)["right"]
 
 
 def test_a_box_40_mm_longer_is_told_from_the_model_far_away_and_the_model_is_not():

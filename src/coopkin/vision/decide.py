@@ -297,15 +297,16 @@ class Decider:
     def _rival(self, best: Hypothesis, dense: Verdict, h: Hypothesis, same: bool, depth: np.ndarray,
                K: Intrinsics, plane: np.ndarray | None) -> Rival:
         """A rival's evidence against the best: both verified densely (``dense``: the best's); for
-        another pose of the same object the depth residuals where the two differ
+        another pose of the same object the likelihood ratio of the depth image under the two
         (:func:`coopkin.vision.discriminate.pose_z`: the L block's half turn differs by 20 mm, inside
-        the agreement tolerance far away), for a rival elsewhere the paired evidence and the
-        look-alikes' evidence at both places (:attr:`Rival.other_z`), and the pixels it shows."""
+        the agreement tolerance far away, mostly on its silhouette), for a rival elsewhere the
+        paired evidence and the look-alikes' evidence at both places (:attr:`Rival.other_z`), and
+        the pixels it shows."""
         v = verify(self.renderer, depth, K, h.T_camera_object, plane, self.params.paired_rays, h.segment)
         other = 0.0
         if same:
             z = pose_z(self.renderer, depth, K, best.T_camera_object, h.T_camera_object, plane,
-                       best.segment | h.segment, self.params.paired_rays)
+                       self.params.paired_rays)
         else:
             z = paired_z(dense, v)
             other = self.lookalike_z(h, depth, K, plane) - max(0.0, self.lookalike_z(best, depth, K, plane))

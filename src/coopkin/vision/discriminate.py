@@ -11,31 +11,118 @@ other does explains a return behind the other's surface or on the support plane 
 at no cost, and one at the object's depth at the full clipped cost. A return far in front of a
 pose's surface is an occluder's (no cost) unless it lies in the object's own segment. The paired
 test sum(d) / sqrt(sum(d^2)), d the per-pixel cost difference, says how decisively the data prefer
-one pose, whatever the noise's correlation between neighbouring pixels."""
+one pose, whatever the noise's correlation between neighbouring pixels: :func:`shape_z` (a
+look-alike at one pose).
+
+That test caps at sqrt(pixels), and the half turn's 20 mm far away differ mostly on a silhouette a
+few pixels wide, whose edge the Kinect's lateral jitter blurs: 4-6 sigma for a right pose (seeds 7,
+42, 282 ...). :func:`pose_z` (two poses of the model) weighs each pixel by its likelihood instead,
+the jitter, the support plane beside the object and occluders in the noise model (:func:`_loglik`):
+a surface put where the data see the table is free space violated, tens of nats over a strip."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.ndimage import maximum_filter
+from scipy.special import erf
 
 from .camera import Intrinsics
 from .verify import ModelRenderer
 
 
 def pose_z(renderer: ModelRenderer, depth: np.ndarray, K: Intrinsics, T_a: np.ndarray, T_b: np.ndarray,
-           plane: np.ndarray | None = None, segment: np.ndarray | None = None, rays: int = 20000,
-           clip: float = 3.0) -> float:
+           plane: np.ndarray | None = None, rays: int = 20000, outlier: float = 0.05,
+           min_gap: float = 1.0) -> float:
     """How decisively the depth image [m] (NaN: no return) prefers T_camera_object ``T_a`` to
-    ``T_b`` (positive) or ``T_b`` to ``T_a`` (negative), as a paired z (see the module docstring);
-    ``plane`` (n, d): the support plane in the camera frame, ``segment`` (H, W bool): the object's
-    own pixels, ``rays``: about how many pixels of the two poses' common image region are compared.
-    0 when the renders do not differ anywhere a return was measured."""
+    ``T_b`` (positive) or ``T_b`` to ``T_a`` (negative): the log-likelihood ratio of the two poses
+    (:func:`_loglik`) on about ``rays`` pixels of their common image region, those within the
+    lateral jitter's reach of a pixel where the two expect depths ``min_gap`` noise standard
+    deviations apart or more (the model's surface, else the support plane ``plane`` (n, d) in the
+    camera frame, else nothing), as the signed z = sqrt(2 |log ratio|). Elsewhere the two refined
+    poses differ by less than the noise and their small, correlated misfits would add up to
+    evidence that is not there. 0 when the two expect the same everywhere a return was measured."""
     grid = _common_grid([renderer.roi(T_a, K, rays), renderer.roi(T_b, K, rays)], rays)
     if grid is None:
         return 0.0
-    seen = _Measured(renderer, depth, K, *grid, plane, segment)
-    return seen.z(renderer.render_incidence(T_a, K, *grid), renderer.render_incidence(T_b, K, *grid), clip)
+    rows, cols = grid
+    reach = LATERAL_REACH_PX
+    window = (slice(max(rows.start - reach, 0), min(rows.stop + reach, K.height)),
+              slice(max(cols.start - reach, 0), min(cols.stop + reach, K.width)))
+    (ca, sa), (cb, sb) = (_expected(renderer, K, T, window, plane) for T in (T_a, T_b))
+    gap = np.abs(np.where(np.isfinite(ca), ca, 0.0) - np.where(np.isfinite(cb), cb, 0.0))
+    differ = (np.isfinite(ca) != np.isfinite(cb)) | (gap >= min_gap * np.minimum(sa, sb))
+    near = maximum_filter(differ, size=2 * reach + 1)
+    vv, uu = np.meshgrid(np.arange(K.height)[rows], np.arange(K.width)[cols], indexing="ij")
+    m = np.asarray(depth[rows, cols], dtype=float)
+    sel = np.isfinite(m) & near[vv - window[0].start, uu - window[1].start]
+    if not sel.any():
+        return 0.0
+    vi, ui, m = vv[sel] - window[0].start, uu[sel] - window[1].start, m[sel]
+    llr = float(np.sum(_loglik(renderer, m, vi, ui, ca, sa, outlier)
+                       - _loglik(renderer, m, vi, ui, cb, sb, outlier)))
+    return float(np.sign(llr) * np.sqrt(2.0 * abs(llr)))
+
+
+def _expected(renderer: ModelRenderer, K: Intrinsics, T_camera_object: np.ndarray,
+              window: tuple[slice, slice], plane: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """On the full-resolution ``window`` (rows, columns) of the image, the depth [m] a pixel sees
+    with the object at ``T_camera_object`` (its surface, else the support plane ``plane`` where a
+    Kinect returns it, else inf) and that return's noise standard deviation [m] (:func:`noise_sigma`)."""
+    r, cos = renderer.render_incidence(T_camera_object, K, *window)
+    if plane is not None:  # beside the object the ray meets the plane (its depth along the optical axis)
+        vv, uu = np.meshgrid(np.arange(K.height)[window[0]], np.arange(K.width)[window[1]], indexing="ij")
+        ray = np.stack([(uu - K.cx) / K.fx, (vv - K.cy) / K.fy, np.ones(uu.shape)], axis=-1)
+        along = ray @ plane[:3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -plane[3] / along
+        cos_plane = np.abs(along) / np.linalg.norm(ray, axis=-1)
+        returned = (t > 0) & (cos_plane >= np.cos(np.radians(renderer.params.noise.max_incidence_deg)))
+        hit = np.isfinite(r)
+        r, cos = np.where(hit, r, np.where(returned, t, np.inf)), np.where(hit, cos, cos_plane)
+    return r, noise_sigma(renderer, r, cos)
+
+
+def _loglik(renderer: ModelRenderer, m: np.ndarray, vi: np.ndarray, ui: np.ndarray, expected: np.ndarray,
+            sigma: np.ndarray, outlier: float) -> np.ndarray:
+    """Per measured depth ``m`` [m] at the pixels (``vi``, ``ui``) of the window of ``expected``
+    and ``sigma`` (:func:`_expected`), its log-likelihood under the noise model: the Kinect takes
+    each pixel's depth from a neighbour (lateral noise, ``LATERAL_REACH_PX`` at most) and adds axial
+    noise and quantization, so a return is a mixture over the neighbours of a normal about what
+    each expects; with weight ``outlier`` it is anything else (an occluder, another object: uniform
+    over the sensor's range). A surface where the data see the table behind it (a free-space
+    violation), or the table where they see the object, thus costs about log(1 / outlier) and
+    more; a pixel by a silhouette that the jitter explains either way tells little."""
+    reach = LATERAL_REACH_PX
+    k = np.arange(-reach, reach + 1)
+    w = _rounded_normal(k, float(renderer.params.noise.lateral_sigma_px(np.zeros(1))[0]))
+    h, wd = expected.shape
+    like = np.zeros(m.shape)
+    for dy, wy in zip(k, w, strict=True):
+        ii = np.clip(vi + dy, 0, h - 1)
+        for dx, wx in zip(k, w, strict=True):
+            jj = np.clip(ui + dx, 0, wd - 1)
+            c, s = expected[ii, jj], sigma[ii, jj]
+            e = (m - np.where(np.isfinite(c), c, np.inf)) / s
+            like += wy * wx * np.exp(-0.5 * e**2) / (np.sqrt(2 * np.pi) * s)
+    return np.log((1.0 - outlier) * like + outlier / SENSOR_RANGE_M)
+
+
+#: The farthest lateral jitter of a return [px] the likelihood sums over: the Kinect model's
+#: 0.8 px standard deviation rounded to whole pixels reaches 3 px with probability 0.2 %.
+LATERAL_REACH_PX = 2
+#: The depth range [m] over which a return not from the object or the plane (an occluder, another
+#: object) is spread uniformly (Kinect v1: about 0.5-3.5 m).
+SENSOR_RANGE_M = 3.0
+
+
+def _rounded_normal(k: np.ndarray, sigma: float) -> np.ndarray:
+    """P(round(N(0, sigma)) = k) for the integers ``k``, renormalized over them."""
+    edges = np.asarray(k, dtype=float)[:, None] + np.array([-0.5, 0.5])
+    cdf = 0.5 * (1.0 + erf(edges / (sigma * np.sqrt(2.0))))
+    w = cdf[:, 1] - cdf[:, 0]
+    return w / w.sum()
 
 
 def shape_z(renderer: ModelRenderer, lookalikes: Sequence[ModelRenderer], depth: np.ndarray, K: Intrinsics,

@@ -53,6 +53,12 @@ class VerifiedParams:
     min_coverage: float = 0.2
     ambiguity_margin: float = 0.05
     rival_floor: float = 1.01
+    #: The evidence (discriminate.pose_z) that overrules a close other pose of the same object.
+    #: Calibrated alone on seeds 10000-10399 (trials at c447fb0; the 26 with a close same-object
+    #: rival re-run with lturn's pose_z, bench_localization.py --seeds; rescored): 4.0-6.0 give 357
+    #: right / 7 false ok (the paired test before it: 355 / 6 at 6.0; the new false ok is 10067,
+    #: whose twin no hypothesis finds), 3.0 and below one more (10369, a wrong best at 3.9),
+    #: 7.0-14.0 356 / 7, 20.0 354 / 7; the strictest of the best is kept.
     decisive_z: float = 6.0
     decisive_z_elsewhere: float = 1e9
     far_m: float = 1e9
