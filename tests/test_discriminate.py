@@ -1,6 +1,7 @@
 """Two poses of one object told apart by their depth residuals (coopkin.vision.discriminate)."""
 
 import numpy as np
+import pytest
 
 from coopkin.spatial import make_transform, rot_x, rot_z
 from coopkin.vision.camera import Intrinsics
@@ -43,6 +44,8 @@ def test_the_l_blocks_half_turn_loses_far_away_where_agreement_counts_could_not_
         assert pose_z(renderer, depth, K, T_flip, T) == -z
     same = pose_z(renderer, _scene(T, renderer, 0), K, T, T.copy())
     assert same == 0.0  # nothing differs: no evidence either way
+    with pytest.raises(ValueError, match="outlier"):
+        pose_z(renderer, depth, K, T, T_flip, outlier=0.0)
 
 
 def test_the_l_blocks_slid_half_turn_is_told_apart_far_away_by_its_silhouette():

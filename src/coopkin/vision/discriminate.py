@@ -43,6 +43,9 @@ def pose_z(renderer: ModelRenderer, depth: np.ndarray, K: Intrinsics, T_a: np.nd
     camera frame, else nothing), as the signed z = sqrt(2 |log ratio|). Elsewhere the two refined
     poses differ by less than the noise and their small, correlated misfits would add up to
     evidence that is not there. 0 when the two expect the same everywhere a return was measured."""
+    if not (0.0 < outlier < 1.0 and min_gap >= 0.0):
+        raise ValueError(f"pose_z: outlier must lie in (0, 1) and min_gap not be negative, "
+                         f"got {outlier}, {min_gap}")
     grid = _common_grid([renderer.roi(T_a, K, rays), renderer.roi(T_b, K, rays)], rays)
     if grid is None:
         return 0.0
