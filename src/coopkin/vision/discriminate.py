@@ -89,14 +89,15 @@ def _expected(renderer: ModelRenderer, K: Intrinsics, T_camera_object: np.ndarra
 
 def _loglik(renderer: ModelRenderer, m: np.ndarray, vi: np.ndarray, ui: np.ndarray, expected: np.ndarray,
             sigma: np.ndarray, outlier: float) -> np.ndarray:
-    """Per measured depth ``m`` [m] at the pixels (``vi``, ``ui``) of the window of ``expected``
-    and ``sigma`` (:func:`_expected`), its log-likelihood under the noise model: the Kinect takes
-    each pixel's depth from a neighbour (lateral noise, ``LATERAL_REACH_PX`` at most) and adds axial
-    noise and quantization, so a return is a mixture over the neighbours of a normal about what
-    each expects; with weight ``outlier`` it is anything else (an occluder, another object: uniform
-    over the sensor's range). A surface where the data see the table behind it (a free-space
-    violation), or the table where they see the object, thus costs about log(1 / outlier) and
-    more; a pixel by a silhouette that the jitter explains either way tells little."""
+    """Per measured depth ``m`` [m] at the pixels (``vi``, ``ui``) of the window of ``expected`` and
+    ``sigma`` (:func:`_expected`), its log-likelihood under the noise model: the Kinect takes each
+    pixel's depth from a neighbour (lateral noise, its spread at normal incidence, at most
+    ``LATERAL_REACH_PX``) and adds axial noise and quantization, so a return is a mixture over the
+    neighbours of a normal about what each expects; with weight ``outlier`` it is anything else (an
+    occluder, another object: uniform over the sensor's range). A surface where the data see the
+    table behind it (a free-space violation), or the table where they see the object, thus costs
+    about log(1 / outlier) and more; a pixel by a silhouette that the jitter explains either way
+    tells little."""
     reach = LATERAL_REACH_PX
     k = np.arange(-reach, reach + 1)
     w = _rounded_normal(k, float(renderer.params.noise.lateral_sigma_px(np.zeros(1))[0]))
