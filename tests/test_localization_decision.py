@@ -88,6 +88,19 @@ def test_a_rival_elsewhere_that_shows_too_little_is_no_equal_candidate():
     assert decide(1.0, 0.9, 0.99, p, 0.0, True, 0.0, rival_shown=0.3) == "ambiguous"
 
 
+def test_a_lookalike_cut_by_the_image_border_gets_a_hypothesis_and_makes_the_answer_ambiguous():
+    # Seed 68 (reported): a look-alike 32 mm taller that no camera tells from the object, cut by the
+    # image border; the poses that fit it have 40-46 % of the model in view. With min_in_view 0.5
+    # it had no hypothesis and the object's pose was called ok (a false ok); at the calibrated 0.35
+    # its own hypothesis is a close rival.
+    scene = sample_scene(68)
+    assert scene.expected == "ambiguous"
+    frame, model = render(scene), scene.model()
+    res = VerifiedLocalizer(model).localize(frame)
+    assert res.status == "ambiguous" and res.T_camera_object is None and not res.rival_same
+    assert VerifiedLocalizer(model, replace(VerifiedParams(), min_in_view=0.5)).localize(frame).status == "ok"
+
+
 def test_no_return_nearer_than_the_sensor_range_is_not_evidence_against():
     from coopkin.vision.camera import Intrinsics
     from coopkin.vision.model import box_model

@@ -41,8 +41,12 @@ class VerifiedParams:
     anchor_turns: int = 3
     normal_radius: float = 0.025
     #: A pose with most of the model beyond the image border fits the little it shows whatever it
-    #: is (a look-alike's corner scored 1.000 on seeds 46, 93): no hypothesis.
-    min_in_view: float = 0.5
+    #: is (a look-alike's corner scored 1.000 on seeds 46, 93): no hypothesis; but a look-alike cut
+    #: by the border needs its own to make the answer ambiguous (seed 68's: 40-46 % in view).
+    #: Calibrated on seeds 10000-10399 (trials at 7e048a6, idle; all 400 at 0.3, then the 5 that
+    #: changed there at 0.35-0.45): 0.5 gives 357 right / 7 false ok, 0.45 and 0.4 359 / 5, 0.35
+    #: 360 / 4, 0.3 358 / 4 (10184 and 10300 lose their right answer).
+    min_in_view: float = 0.35
     prescore_rays: int = 1000
     icp_iterations: int = 20
     resting: bool = True
