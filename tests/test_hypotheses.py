@@ -101,13 +101,18 @@ def test_the_support_plane_is_found_from_a_sample_and_refitted_on_every_point():
     assert np.count_nonzero(inl < 60000) > 0.99 * 60000 and np.count_nonzero(inl >= 60000) < 0.1 * len(box)
 
 
+def _judged(seed: int):
+    """Seed ``seed``'s scene localized, and the answer judged against the truth (scenes.judge)."""
+    scene = sample_scene(seed)
+    model = scene.model()
+    res = VerifiedLocalizer(model).localize(render(scene))
+    return res, judge(scene, res.status, res.T_camera_object, model.symmetries)
+
+
 def test_an_occluded_box_smaller_in_view_than_its_lookalikes_is_found():
     # Seed 2: a 0.10 x 0.27 x 0.10 m box 1.9 m away with a fifth hidden: centred on what is seen,
     # ICP stayed 21 mm off along the hidden length (main at da9ebc9: "object not found").
-    scene = sample_scene(2)
-    model = scene.model()
-    res = VerifiedLocalizer(model).localize(render(scene))
-    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    res, j = _judged(2)
     assert j["right"], (res.status, j)
     assert j["position_error_mm"] <= RIGHT_MM and j["rotation_error_deg"] <= RIGHT_DEG
 
@@ -132,10 +137,7 @@ def test_the_pieces_of_a_block_cut_by_a_pad_are_not_ranked_behind_specks():
     # Seed 82: a T block 2.4 m away, a third hidden by a pad, seen as two pieces of about 100 points;
     # by |seen size - model diagonal| alone they ranked 16th and 17th of 23 segments, behind specks
     # of 15-50 noisy points, and the max_segments cut dropped them (261582d: "object not found").
-    scene = sample_scene(82)
-    model = scene.model()
-    res = VerifiedLocalizer(model).localize(render(scene))
-    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    res, j = _judged(82)
     assert j["right"], (res.status, j)
 
 
@@ -176,18 +178,12 @@ def test_noise_fragments_merged_beside_a_hidden_lookalike_are_no_rival():
     # Seed 41: merging every fragment of a split segment that fits made 49 noisy points beside a
     # look-alike hidden to a third one segment; a pose on it scored 0.997 and made the right
     # answer ambiguous. Merged fragments count only when they add up to more than a speck.
-    scene = sample_scene(41)
-    model = scene.model()
-    res = VerifiedLocalizer(model).localize(render(scene))
-    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    res, j = _judged(41)
     assert j["right"], (res.status, j)
 
 
 def test_the_fragments_of_a_split_segment_stay_candidates_beside_their_merged_groups():
     # Seed 101: a T block's fragment merged with a neighbour's into one group that still fit; with
     # only the groups kept, no pose explained its segment ("object not found"; right at d06a3ae).
-    scene = sample_scene(101)
-    model = scene.model()
-    res = VerifiedLocalizer(model).localize(render(scene))
-    j = judge(scene, res.status, res.T_camera_object, model.symmetries)
+    res, j = _judged(101)
     assert j["right"], (res.status, j)
